@@ -1,0 +1,250 @@
+"""Predictive thrust allocation (after Haseltalab et al., IFAC 2020), used by FL-MPC and PI.
+
+Over a horizon of N wrench demands tau_d(i), i = 0..N-1, one QP (OSQP)::
+
+    min  sum_i  u_i' W u_i + (u_i - u_{i-1})' W_d (u_i - u_{i-1}) + w_s * ||s_i||_1
+    s.t. B u_i + s_i = tau_d(i),   u_min <= u_i <= u_max
+
+with u_{-1} the previously applied thrust. The slack s_i softens B u = tau_d when the
+demand is outside what the thrusters can produce. It is an *exact* (L1) penalty: with
+w_s above the largest multiplier of B u = tau_d, the answer is the hard-constrained one
+whenever that one exists, so B u = tau_d holds to solver precision, and otherwise the
+demand is met as closely as possible in the 1-norm (weighted by w_s) without an
+exception. The L1 norm is written with s_i = s_i^+ - s_i^-, s^+, s^- >= 0.
+
+Fast path (the usual case). B (3x4, eq. 32) has a one-dimensional null space spanned by
+n = [1, -1, -a/b, a/b] (B n = 0), so every u with B u = tau is
+u = B^+ tau + n z with one scalar z. When every step's demand is reachable (the interval
+of z allowed by u_min <= B^+ tau_i + n z_i <= u_max is non-empty for all i), the QP is
+solved in z in R^N only: a tridiagonal P and box-like rows that do not depend on the data,
+so only q, l and u are updated in place, warm-started from the shifted previous z. B u =
+tau_d then holds exactly by construction (to rounding), and z is clipped into its interval
+so the bounds hold exactly too. Only when some demand is unreachable is the full QP with
+the L1 slack above solved (about 10x slower, never raises).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+import scipy.sparse as sp
+
+from controllers.fossen import FossenParams
+from controllers.nmpc import check_float, check_int, check_vector
+from controllers.protocol import Diagnostics
+
+
+@dataclasses.dataclass(frozen=True)
+class AllocationSettings:
+    """Settings of the predictive thrust allocation."""
+
+    w_diag: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
+    """Diagonal of W, weight on each thruster force, 1/N^2 (each >= 0)."""
+    wd_diag: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
+    """Diagonal of W_d, weight on each thruster's change of force per step, 1/N^2 (each >= 0)."""
+    slack_weight: float = 1e4
+    """w_s, L1 weight on the wrench residual B u - tau_d (> 0); must exceed the multipliers."""
+    eps: float = 1e-6
+    """OSQP absolute and relative tolerance (> 0)."""
+    max_iter: int = 4000
+    """OSQP iteration limit (integer >= 1)."""
+    polish: bool = True
+    """Let OSQP polish the softened (full) QP on its active set; the null-space QP needs none."""
+
+    def __post_init__(self) -> None:
+        own = "AllocationSettings"
+        object.__setattr__(self, "w_diag", check_vector(own, "w_diag", self.w_diag, 4, True))
+        object.__setattr__(self, "wd_diag", check_vector(own, "wd_diag", self.wd_diag, 4, True))
+        check_float(own, "slack_weight", self.slack_weight, 0.0)
+        check_float(own, "eps", self.eps, 0.0)
+        check_int(own, "max_iter", self.max_iter, 1)
+        if not isinstance(self.polish, bool):
+            raise ValueError(f"{own}.polish = {self.polish!r}: must be true or false")
+
+
+def wrench_box(params: FossenParams, yaw_fraction: float) -> tuple[np.ndarray, np.ndarray]:
+    """A box of body wrenches [X, Y, N] that B u can always produce within the thrust limits.
+
+    Write u1,2 = X/2 +- N1/a and u3,4 = Y/2 +- N2/b with N = N1 + N2 (eq. 32). Reserving a
+    fraction f of each thruster's range for yaw, |X| <= 2 (1 - f) U, |N1| <= f a U,
+    |Y| <= 2 (1 - f) U and |N2| <= f b U keep every |u_i| <= U, where U is the smaller of
+    |u_min| and |u_max| (the symmetric part of the limits). Hence the box
+    |X| <= 2 (1 - f) U, |Y| <= 2 (1 - f) U, |N| <= f (a + b) U.
+    """
+    U = min(abs(params.thrust_min), abs(params.thrust_max))
+    if params.thrust_min > 0 or params.thrust_max < 0:
+        U = 0.0  # zero thrust not inside the limits: no symmetric box exists
+    f = yaw_fraction
+    hi = np.array([2 * (1 - f) * U, 2 * (1 - f) * U, f * (params.a + params.b) * U])
+    return -hi, hi
+
+
+class PredictiveAllocator:
+    """QP thrust allocation over a horizon; ``allocate(tau_d (N, 3), u_prev (4,))``."""
+
+    def __init__(self, params: FossenParams, settings: AllocationSettings | None = None) -> None:
+        self.params = params
+        self.settings = settings if settings is not None else AllocationSettings()
+        self._problems: dict[int, dict] = {}  # key N: soft full QP, key -N: null-space QP
+        self._Bpinv = np.linalg.pinv(params.B)
+        self._n = np.array([1.0, -1.0, -params.a / params.b, params.a / params.b])
+
+    def reset(self) -> None:
+        """Forget warm starts."""
+        for prob in self._problems.values():
+            prob["x"] = None
+
+    def _problem(self, N: int) -> dict:
+        if N in self._problems:
+            return self._problems[N]
+        import osqp
+
+        s, p = self.settings, self.params
+        W, Wd = np.diag(s.w_diag), np.diag(s.wd_diag)
+        nv = 10  # per step: u (4), s+ (3), s- (3)
+        # quadratic part in u over the horizon: W on each, W_d on differences (incl. u_{-1})
+        Huu = np.zeros((4 * N, 4 * N))
+        for i in range(N):
+            sl = slice(4 * i, 4 * i + 4)
+            Huu[sl, sl] += W + Wd
+            if i + 1 < N:
+                nx = slice(4 * i + 4, 4 * i + 8)
+                Huu[nx, nx] += Wd
+                Huu[sl, nx] -= Wd
+                Huu[nx, sl] -= Wd
+        P = np.zeros((nv * N, nv * N))
+        iu = np.concatenate([np.arange(nv * i, nv * i + 4) for i in range(N)])
+        P[np.ix_(iu, iu)] = 2.0 * Huu
+        q0 = np.zeros(nv * N)
+        for i in range(N):
+            q0[nv * i + 4: nv * i + 10] = s.slack_weight
+        Bs = np.hstack([p.B, np.eye(3), -np.eye(3)])  # B u + s+ - s- = tau
+        A = sp.vstack([sp.block_diag([Bs] * N), sp.eye(nv * N)], format="csc")
+        lb = np.concatenate([np.concatenate([p.u_min, np.zeros(6)])] * N)
+        ub = np.concatenate([np.concatenate([p.u_max, np.full(6, np.inf)])] * N)
+        solver = osqp.OSQP()
+        solver.setup(sp.triu(sp.csc_matrix(P), format="csc"), q0, A,
+                     np.concatenate([np.zeros(3 * N), lb]), np.concatenate([np.zeros(3 * N), ub]),
+                     verbose=False, eps_abs=s.eps, eps_rel=s.eps, max_iter=s.max_iter,
+                     polishing=s.polish, warm_starting=True, polish_refine_iter=3)
+        prob = {"solver": solver, "q0": q0, "lb": lb, "ub": ub, "Wd": Wd, "x": None, "y": None,
+                "N": N, "nv": nv}
+        self._problems[N] = prob
+        return prob
+
+    def _reduced(self, N: int) -> dict:
+        """The null-space QP in z (N,) for reachable demands; built once per N."""
+        key = -N
+        if key in self._problems:
+            return self._problems[key]
+        import osqp
+
+        s = self.settings
+        n = self._n
+        wn, wdn = float(n @ np.diag(s.w_diag) @ n), float(n @ np.diag(s.wd_diag) @ n)
+        H = np.diag(np.full(N, wn + 2 * wdn))
+        H[-1, -1] = wn + wdn
+        H -= wdn * (np.eye(N, k=1) + np.eye(N, k=-1))
+        A = sp.eye(N, format="csc")
+        solver = osqp.OSQP()
+        solver.setup(sp.triu(sp.csc_matrix(2.0 * H), format="csc"), np.zeros(N), A,
+                     np.full(N, -1.0), np.full(N, 1.0), verbose=False, eps_abs=s.eps,
+                     eps_rel=s.eps, max_iter=s.max_iter, polishing=False,
+                     warm_starting=True, check_termination=5)
+        prob = {"solver": solver, "x": None, "y": None}
+        self._problems[key] = prob
+        return prob
+
+    def allocate(self, tau_d: np.ndarray, u_prev: np.ndarray) -> tuple[np.ndarray, Diagnostics]:
+        """Thrust per step (N, 4) for the wrench demands tau_d (N, 3); never raises.
+
+        On a solver failure: per step, the least-squares thrust B^+ tau_d clipped to the
+        limits (fallback "clipped_pseudoinverse").
+        """
+        t0 = time.perf_counter()
+        p = self.params
+        tau = np.atleast_2d(np.asarray(tau_d, dtype=float))
+        N = tau.shape[0]
+        try:
+            u_prev = np.clip(np.asarray(u_prev, dtype=float).reshape(4), p.u_min, p.u_max)
+            if tau.shape[1] != 3 or not np.all(np.isfinite(tau)):
+                raise ValueError(f"tau_d must be finite with shape (N, 3), got {tau.shape}")
+            C = tau @ self._Bpinv.T  # (N, 4) minimum-norm thrust per step
+            n = self._n
+            bound_a = (p.u_min - C) / n
+            bound_b = (p.u_max - C) / n
+            lo = np.minimum(bound_a, bound_b).max(axis=1)
+            hi = np.maximum(bound_a, bound_b).min(axis=1)
+            if np.all(lo <= hi):
+                return self._allocate_reduced(t0, C, lo, hi, u_prev)
+            prob = self._problem(N)
+            nv = prob["nv"]
+            q = prob["q0"].copy()
+            q[0:4] = -2.0 * prob["Wd"] @ u_prev
+            flat = tau.ravel()
+            l = np.concatenate([flat, prob["lb"]])
+            u = np.concatenate([flat, prob["ub"]])
+            solver = prob["solver"]
+            solver.update(q=q, l=l, u=u)
+            if prob["x"] is not None:
+                x, y = prob["x"], prob["y"]
+                xs = np.concatenate([x[nv:], x[-nv:]])
+                ys = np.concatenate([y[3:3 * N], y[3 * N - 3:3 * N],
+                                     y[3 * N + nv:], y[-nv:]])
+                solver.warm_start(x=xs, y=ys)
+            res = solver.solve(raise_error=False)
+            status = str(res.info.status)
+            ok = res.info.status_val in (1, 2) and res.x is not None and np.all(np.isfinite(res.x))
+            if not ok:
+                raise RuntimeError(f"OSQP status {status}")
+            x = np.asarray(res.x)
+            prob["x"], prob["y"] = x.copy(), np.asarray(res.y).copy()
+            U = np.clip(x.reshape(N, nv)[:, 0:4], p.u_min, p.u_max)
+            diag = Diagnostics(solve_time_s=time.perf_counter() - t0,
+                               iterations=int(res.info.iter), status=f"softened ({status})")
+            return U, diag
+        except Exception as exc:  # never raise to the controller
+            if N in self._problems:
+                self._problems[N]["x"] = None
+            try:
+                U = np.clip(np.linalg.lstsq(p.B, tau.T, rcond=None)[0].T, p.u_min, p.u_max)
+                if not np.all(np.isfinite(U)):
+                    raise ValueError
+            except Exception:
+                U = np.zeros((max(N, 1), 4))
+            diag = Diagnostics(solve_time_s=time.perf_counter() - t0, status=f"failed: {exc}",
+                               fallback="clipped_pseudoinverse", failed=True)
+            return U, diag
+
+    def _allocate_reduced(self, t0: float, C: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                          u_prev: np.ndarray) -> tuple[np.ndarray, Diagnostics]:
+        N = C.shape[0]
+        s, n = self.settings, self._n
+        prob = self._reduced(N)
+        # linear term of the cost in z (see the module docstring): 2 g
+        Wn = np.asarray(s.w_diag) * n
+        Wdn = np.asarray(s.wd_diag) * n
+        Dc = np.diff(C, axis=0, prepend=u_prev[None, :])  # c_i - c_{i-1}, c_{-1} = u_prev
+        g = C @ Wn + Dc @ Wdn
+        g[:-1] -= Dc[1:] @ Wdn
+        solver = prob["solver"]
+        solver.update(q=2.0 * g, l=lo, u=hi)
+        if prob["x"] is not None:
+            x, y = prob["x"], prob["y"]
+            solver.warm_start(x=np.append(x[1:], x[-1]), y=np.append(y[1:], y[-1]))
+        res = solver.solve(raise_error=False)
+        if res.info.status_val in (1, 2) and np.all(np.isfinite(res.x)):
+            z = np.clip(np.asarray(res.x), lo, hi)
+            prob["x"], prob["y"] = z.copy(), np.asarray(res.y).copy()
+            status, failed, fallback = str(res.info.status), False, None
+        else:  # keep B u = tau exact: the feasible z closest to 0
+            prob["x"] = None
+            z = np.clip(np.zeros(N), lo, hi)
+            status, failed, fallback = f"failed: {res.info.status}", True, "feasible_min_norm"
+        U = C + np.outer(z, n)
+        U = np.clip(U, self.params.u_min, self.params.u_max)  # rounding only: z is feasible
+        return U, Diagnostics(solve_time_s=time.perf_counter() - t0,
+                              iterations=int(res.info.iter), status=status,
+                              fallback=fallback, failed=failed)

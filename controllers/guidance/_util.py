@@ -1,0 +1,80 @@
+"""Small helpers shared by the guidance modules (settings coercion, angle interpolation)."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+
+def coerce_float(obj: Any, name: str, lo: float | None = None, hi: float | None = None,
+                 lo_open: bool = False, hi_open: bool = False) -> float:
+    """Validate ``obj.name`` as a finite number in the stated range and store it as float.
+
+    Plain YAML values (int, float) are accepted; anything else raises ValueError naming the
+    field and the allowed range.
+    """
+    val = getattr(obj, name)
+    cls = type(obj).__name__
+    lo_s = "-inf" if lo is None else repr(lo)
+    hi_s = "inf" if hi is None else repr(hi)
+    rng = f"{'(' if (lo_open or lo is None) else '['}{lo_s}, {hi_s}{')' if (hi_open or hi is None) else ']'}"
+    if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val):
+        raise ValueError(f"{cls}.{name} = {val!r}: must be a finite number in {rng}")
+    v = float(val)
+    if lo is not None and (v < lo or (lo_open and v == lo)):
+        raise ValueError(f"{cls}.{name} = {val!r}: must be in {rng}")
+    if hi is not None and (v > hi or (hi_open and v == hi)):
+        raise ValueError(f"{cls}.{name} = {val!r}: must be in {rng}")
+    object.__setattr__(obj, name, v)
+    return v
+
+
+def coerce_int(obj: Any, name: str, lo: int | None = None, hi: int | None = None) -> int:
+    val = getattr(obj, name)
+    cls = type(obj).__name__
+    ok = isinstance(val, (int, np.integer)) and not isinstance(val, bool)
+    if isinstance(val, float) and val.is_integer():
+        ok, val = True, int(val)
+    if not ok or (lo is not None and val < lo) or (hi is not None and val > hi):
+        raise ValueError(f"{cls}.{name} = {val!r}: must be an integer in "
+                         f"[{lo if lo is not None else '-inf'}, {hi if hi is not None else 'inf'}]")
+    object.__setattr__(obj, name, int(val))
+    return int(val)
+
+
+def check_choice(obj: Any, name: str, choices: tuple) -> Any:
+    val = getattr(obj, name)
+    if val not in choices:
+        raise ValueError(f"{type(obj).__name__}.{name} = {val!r}: must be one of {list(choices)}")
+    return val
+
+
+def check_bool(obj: Any, name: str) -> bool:
+    val = getattr(obj, name)
+    if not isinstance(val, (bool, np.bool_)):
+        raise ValueError(f"{type(obj).__name__}.{name} = {val!r}: must be true or false")
+    object.__setattr__(obj, name, bool(val))
+    return bool(val)
+
+
+def interp_angle(t: np.ndarray, ts: np.ndarray, angles: np.ndarray) -> np.ndarray:
+    """Linear interpolation of angles (continuous through +-pi), clamped at both ends."""
+    return np.interp(t, ts, np.unwrap(np.asarray(angles, dtype=float)))
+
+
+def unwrap_near(angles: np.ndarray, ref: float) -> np.ndarray:
+    """Unwrap a sequence and shift it by a multiple of 2 pi so angles[0] is within pi of ref."""
+    a = np.unwrap(np.asarray(angles, dtype=float))
+    if a.size:
+        a = a - 2 * np.pi * np.round((a[0] - ref) / (2 * np.pi))
+    return a
+
+
+def wrap_pi(a: float) -> float:
+    """Wrap a scalar to (-pi, pi]."""
+    w = math.fmod(a + math.pi, 2 * math.pi)
+    if w <= 0:
+        w += 2 * math.pi
+    return w - math.pi

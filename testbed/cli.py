@@ -1,0 +1,115 @@
+"""The ``testbed`` command line (typer). Bad input: one-line error, exit code 2, no output."""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import tempfile
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+app = typer.Typer(add_completion=False, no_args_is_help=True,
+                  help="Roboat formation-control testbed: MuJoCo plant, controllers, scenarios.")
+bench_app = typer.Typer(no_args_is_help=True, help="Benchmarks (ratios measured side by side).")
+app.add_typer(bench_app, name="bench")
+
+
+def _fail(msg: str, code: int = 2) -> None:
+    typer.echo(f"error: {msg}", err=True)
+    raise typer.Exit(code)
+
+
+def _write_json_atomic(obj: dict, path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    with os.fdopen(fd, "w") as fh:
+        json.dump(obj, fh, indent=2)
+    os.replace(tmp, path)
+
+
+@app.command()
+def replay(
+    thrust: Path = typer.Option(..., "--thrust", help="CSV with header t,u1,u2,u3,u4 (s, N)."),
+    duration: float = typer.Option(..., "--duration", help="Length of the replay, s."),
+    dt: float = typer.Option(0.1, "--dt", help="Output interval, s."),
+    plant: str = typer.Option("nominal", "--plant", help="Plant fidelity: nominal."),
+    initial: str = typer.Option("0,0,0,0,0,0", "--initial", help="x,y,psi,u,v,r (NED, SI)."),
+    out: Path = typer.Option(..., "--out", help="Output CSV t,x,y,psi,u,v,r."),
+    physics_dt: Optional[float] = typer.Option(None, "--physics-dt", help="Physics step, s (default: plant default)."),
+) -> None:
+    """Open-loop replay of a thrust sequence on the plant."""
+    from testbed.replay import InputError, read_thrust_csv, replay as run_replay, write_state_csv
+
+    try:
+        try:
+            init = [float(v) for v in initial.split(",")]
+        except ValueError:
+            raise InputError(f"--initial {initial!r}: expected 6 numbers x,y,psi,u,v,r") from None
+        if len(init) != 6:
+            raise InputError(f"--initial {initial!r}: expected 6 numbers x,y,psi,u,v,r")
+        if physics_dt is not None and not physics_dt > 0:
+            raise InputError(f"--physics-dt {physics_dt}: must be > 0 s")
+        times, u = read_thrust_csv(thrust)
+        rows = run_replay(times, u, duration, dt, plant, init, timestep=physics_dt)
+    except InputError as exc:
+        _fail(str(exc))
+    write_state_csv(rows, out)
+    typer.echo(f"wrote {out} ({len(rows)} rows)")
+
+
+@bench_app.command("plant")
+def bench_plant(json_file: Optional[Path] = typer.Option(None, "--json", help="Write the figures here."),
+                steps: int = typer.Option(2000, help="Steps per round."),
+                rounds: int = typer.Option(7, help="Interleaved rounds.")) -> None:
+    """Steps/s of the plant with hydrodynamics vs the same MJCF bare, 1, 3 and 10 vessels."""
+    from testbed import bench_plant as bp
+
+    res = bp.run(steps=steps, rounds=rounds)
+    for n, r in res["vessels"].items():
+        typer.echo(f"{n:>3} vessel(s): bare {r['bare_steps_per_s']:9.0f} steps/s   "
+                   f"plant {r['plant_steps_per_s']:9.0f} steps/s   ratio {r['ratio']:.3f}")
+    typer.echo(f"machine: {res['machine'].get('cpu', res['machine']['processor'])}, "
+               f"{res['machine']['cpus']} cpus")
+    if json_file:
+        _write_json_atomic(res, json_file)
+
+
+@bench_app.command("controllers")
+def bench_controllers(json_file: Optional[Path] = typer.Option(None, "--json", help="Write the figures here.")) -> None:
+    """Median and p99 solve times of NMPC, FL-MPC + allocation, MILP and PI on the design model."""
+    from controllers import bench
+
+    res = bench.run()
+    for k in ("nmpc", "flmpc", "milp", "pi"):
+        if k in res:
+            typer.echo(f"{k:>6}: median {res[k]['median_ms']:8.3f} ms   p99 {res[k]['p99_ms']:8.3f} ms")
+    for row in res.get("milp_scaling", []):
+        typer.echo(f"  milp points={row['points']:>3} horizon={row['horizon']:>3}: "
+                   f"median {row['median_ms']:8.2f} ms  p99 {row['p99_ms']:8.2f} ms")
+    if json_file:
+        _write_json_atomic(res, json_file)
+
+
+@app.command()
+def demo(out: Path = typer.Option(Path("out/demo"), "--out", help="Output folder."),
+         seed: int = typer.Option(0, help="Seed of the random thrust sequence.")) -> None:
+    """Open-loop demo: plant against design model under a random thrust sequence; writes a plot."""
+    from testbed.demo import run_demo
+
+    paths = run_demo(out, seed)
+    for p in paths:
+        typer.echo(f"wrote {p}")
+
+
+def main() -> None:
+    try:
+        app()
+    except KeyboardInterrupt:
+        sys.exit(130)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,195 @@
+"""The MuJoCo plant: N Roboat hulls in a canal scene, stepped with exact Fossen hydrodynamics.
+
+Everything crossing this class's boundary is NED (eta = [x, y, psi], nu = [u, v, r]) and SI;
+MuJoCo's z-up world stays inside (testbed/frames.py converts). Getters, never raw qpos.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import mujoco
+import numpy as np
+
+from testbed import frames, hydrodynamics
+from testbed.canal_map import CanalMap, empty_map
+from testbed.contacts import ContactMonitor
+from testbed.scene import SceneOptions, build_scene, compile_scene
+from testbed.vessel_model import VesselParams, wrench_map_from_moments
+
+
+@dataclasses.dataclass(frozen=True)
+class PlantOptions:
+    """Fidelity options of the plant. All off = the nominal plant (Table I exactly)."""
+
+    timestep: float = 0.004
+    """Physics step, s (> 0). RK4 at 4 ms keeps the plant within ~1e-5 m of the exact
+    Fossen solution over 60 s of aggressive random thrust (README "Accuracy")."""
+    quadratic_damping: bool = False
+    """Add quadratic surge drag and strip-theory cross-flow drag (off in the nominal plant)."""
+    hydrodynamics: bool = True
+    """False steps the bare MJCF (rigid body + armature only), for benchmarks and tests."""
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.timestep, (int, float)) and self.timestep > 0):
+            raise ValueError(f"PlantOptions.timestep = {self.timestep!r}: must be > 0 s")
+
+
+class PlantDiverged(RuntimeError):
+    """The plant state became non-finite or MuJoCo reported an instability."""
+
+
+class Plant:
+    """N vessels in a scene. Vessel order is the order given; names prefix MJCF elements."""
+
+    def __init__(self, vessels: list[tuple[str, VesselParams]], canal_map: CanalMap | None = None,
+                 options: PlantOptions = PlantOptions()):
+        self.options = options
+        self.canal_map = canal_map if canal_map is not None else empty_map()
+        self.vessel_names = [n for n, _ in vessels]
+        self.params = {n: p for n, p in vessels}
+        self.mjcf_root = build_scene(self.canal_map, vessels, SceneOptions(timestep=options.timestep))
+        self.model, self.xml = compile_scene(self.mjcf_root)
+        self.data = mujoco.MjData(self.model)
+        self._index = {n: i for i, n in enumerate(self.vessel_names)}
+        m = self.model
+        self._qadr, self._vadr, self._act = [], [], []
+        for n in self.vessel_names:
+            jids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"{n}/{j}")
+                    for j in ("surge_x", "sway_y", "yaw")]
+            self._qadr.append(np.array([m.jnt_qposadr[j] for j in jids]))
+            self._vadr.append(np.array([m.jnt_dofadr[j] for j in jids]))
+            self._act.append(np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{n}/u{k}")
+                                       for k in (1, 2, 3, 4)]))
+        self._hydro = self._hydro_context() if options.hydrodynamics else []
+        self.reset()
+        self.contacts = ContactMonitor(self.model, self.vessel_names)
+
+    # --- set-up ------------------------------------------------------------------------
+    def _hydro_context(self) -> list[hydrodynamics.VesselHydro]:
+        m = self.model
+        d0 = mujoco.MjData(m)
+        mujoco.mj_forward(m, d0)
+        out = []
+        for i, n in enumerate(self.vessel_names):
+            p = self.params[n]
+            v = self._vadr[i]
+            m_idx = (hydrodynamics.csr_index(m, v[0], v[0]), hydrodynamics.csr_index(m, v[1], v[0]),
+                     hydrodynamics.csr_index(m, v[1], v[1]), hydrodynamics.csr_index(m, v[2], v[0]),
+                     hydrodynamics.csr_index(m, v[2], v[1]), hydrodynamics.csr_index(m, v[2], v[2]))
+            if min(m_idx[0], m_idx[2], m_idx[5]) < 0:
+                raise RuntimeError(f"{n}: diagonal of the mass matrix not found in its CSR layout")
+            tid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_TENDON, f"{n}/sway_added_mass")
+            adr = int(m.tendon_adr[tid])
+            jx = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"{n}/surge_x")
+            jy = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"{n}/sway_y")
+            wrap = {int(m.wrap_objid[adr + k]): adr + k for k in range(int(m.tendon_num[tid]))}
+            lo, hi, src = [], [], []
+            for a in self._act[i]:
+                lo_a, hi_a = -math.inf, math.inf
+                if m.actuator_ctrllimited[a]:
+                    lo_a, hi_a = m.actuator_ctrlrange[a]
+                if m.actuator_forcelimited[a]:
+                    lo_a = max(lo_a, m.actuator_forcerange[a][0])
+                    hi_a = min(hi_a, m.actuator_forcerange[a][1])
+                lo.append(lo_a)
+                hi.append(hi_a)
+                src.append(int(m.actuator_actadr[a]) if m.actuator_dyntype[a] != 0 else -1)
+            out.append(hydrodynamics.VesselHydro(
+                qpos_adr=tuple(int(k) for k in self._qadr[i]), dof_adr=tuple(int(k) for k in v),
+                m_idx=m_idx, wrap_adr=(wrap[jx], wrap[jy]),
+                params=(p.m11, p.m22, p.m33, p.Xu, p.Yv, p.Nr),
+                quadratic=self.options.quadratic_damping, Xuu=p.Xuu, Kcf=p.crossflow_k,
+                half_length=p.hull_length / 2,
+                wrench_map=self._wrench_map(d0, i),
+                actuator_ids=tuple(int(a) for a in self._act[i]), act_src=tuple(src),
+                force_lo=tuple(lo), force_hi=tuple(hi)))
+        return out
+
+    def _wrench_map(self, d: mujoco.MjData, i: int) -> np.ndarray:
+        """(3, 4) body-NED wrench per unit actuator force, read from the compiled model."""
+        m = self.model
+        rows = np.zeros((4, 3))
+        moment = np.zeros((m.nu, m.nv))
+        mujoco.mju_sparse2dense(moment, d.actuator_moment, d.moment_rownnz, d.moment_rowadr,
+                                d.moment_colind)
+        q = d.qpos[self._qadr[i][2]]
+        # moments at the current heading -> body frame (rotate world force back by -theta)
+        c, s = math.cos(q), math.sin(q)
+        for k, a in enumerate(self._act[i]):
+            fx, fy, tz = moment[a, self._vadr[i]]
+            rows[k] = (c * fx + s * fy, -s * fx + c * fy, tz)
+        return wrench_map_from_moments(rows)
+
+    # --- state -------------------------------------------------------------------------
+    def reset(self, states: dict[str, tuple] | None = None) -> None:
+        """Reset time to 0, all vessels at rest at the origin unless ``states`` gives
+        {name: (eta, nu)} in NED."""
+        mujoco.mj_resetData(self.model, self.data)
+        if self.options.hydrodynamics:
+            hydrodynamics.install()
+            hydrodynamics.write_context(self.data, self._hydro)
+        for name, (eta, nu) in (states or {}).items():
+            self.set_state(name, eta, nu)
+        mujoco.mj_forward(self.model, self.data)
+        if hasattr(self, "contacts"):
+            self.contacts.reset()
+
+    def set_state(self, name: str, eta, nu=(0.0, 0.0, 0.0)) -> None:
+        i = self._index[name]
+        q = frames.ned_to_world_pose(np.asarray(eta, dtype=float))
+        self.data.qpos[self._qadr[i]] = q
+        self.data.qvel[self._vadr[i]] = frames.body_ned_to_world_rates(q, np.asarray(nu, dtype=float))
+
+    def vessel_state(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """(eta, nu) of a vessel in NED; psi unwrapped (continuous over the run)."""
+        i = self._index[name]
+        q = self.data.qpos[self._qadr[i]].copy()
+        qd = self.data.qvel[self._vadr[i]].copy()
+        return frames.world_to_ned_pose(q), frames.world_rates_to_body_ned(q, qd)
+
+    def states(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        return {n: self.vessel_state(n) for n in self.vessel_names}
+
+    def set_thrust(self, name: str, u) -> None:
+        """Commanded force per thruster, N (clamped to the thruster limits by MuJoCo)."""
+        self.data.ctrl[self._act[self._index[name]]] = u
+
+    def thrust(self, name: str) -> np.ndarray:
+        return self.data.ctrl[self._act[self._index[name]]].copy()
+
+    def thrust_wrench_map(self, name: str) -> np.ndarray:
+        """Eq. (32) as the compiled model realises it: (3, 4) body NED wrench per N."""
+        return self._wrench_map(self.data, self._index[name])
+
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    # --- stepping ----------------------------------------------------------------------
+    def step(self, n: int = 1) -> None:
+        """Advance n physics steps; raises PlantDiverged on a non-finite state."""
+        m, d = self.model, self.data
+        for _ in range(n):
+            mujoco.mj_step(m, d)
+            self.contacts.update(d, m.opt.timestep)
+        if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
+            raise PlantDiverged(f"non-finite plant state at t = {d.time:.3f} s")
+        if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0:
+            raise PlantDiverged(f"MuJoCo reported bad accelerations at t = {d.time:.3f} s")
+
+    def advance(self, duration: float) -> None:
+        """Advance by ``duration`` s exactly: whole steps, then one shorter step if needed."""
+        m = self.model
+        dt = m.opt.timestep
+        n = int(math.floor(duration / dt + 1e-9))
+        if n > 0:
+            self.step(n)
+        rest = duration - n * dt
+        if rest > 1e-12 * max(1.0, duration):
+            m.opt.timestep = rest
+            try:
+                self.step(1)
+            finally:
+                m.opt.timestep = dt

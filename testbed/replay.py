@@ -1,0 +1,130 @@
+"""Open-loop replay of a thrust sequence on the plant (``testbed replay``).
+
+Input CSV: header ``t,u1,u2,u3,u4`` (s; N per thruster). Each row holds from its t to
+the next row's t, the last row to the end. The plant lands exactly on every change of
+thrust (a shorter physics step when a change falls inside one), so the result does not
+depend on how the change times align with the physics step.
+
+Output CSV: header ``t,x,y,psi,u,v,r`` (NED, psi unwrapped), one row per output interval
+from t = 0.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from testbed.plant import Plant, PlantOptions
+from testbed.vessel_model import VesselParams
+
+THRUST_COLUMNS = ("t", "u1", "u2", "u3", "u4")
+STATE_COLUMNS = ("t", "x", "y", "psi", "u", "v", "r")
+PLANTS = ("nominal",)
+
+
+class InputError(ValueError):
+    """Bad user input; the message names the file, row and column."""
+
+
+def read_thrust_csv(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
+    """(times (K,), thrust (K, 4)) from a thrust CSV, strictly validated."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read: {exc.strerror}") from None
+    rows = list(csv.reader(io.StringIO(text)))
+    rows = [r for r in rows if any(c.strip() for c in r)]
+    if not rows:
+        raise InputError(f"{path}: empty file; expected header {','.join(THRUST_COLUMNS)}")
+    header = [c.strip() for c in rows[0]]
+    missing = [c for c in THRUST_COLUMNS if c not in header]
+    if missing:
+        raise InputError(f"{path}: row 1 (header): missing column(s) {','.join(missing)}; "
+                         f"expected {','.join(THRUST_COLUMNS)}")
+    extra = [c for c in header if c not in THRUST_COLUMNS]
+    if extra:
+        raise InputError(f"{path}: row 1 (header): unknown column(s) {','.join(extra)}; "
+                         f"expected {','.join(THRUST_COLUMNS)}")
+    col = {c: header.index(c) for c in THRUST_COLUMNS}
+    if len(rows) < 2:
+        raise InputError(f"{path}: no data rows after the header")
+    data = np.empty((len(rows) - 1, 5))
+    for i, row in enumerate(rows[1:], start=2):
+        if len(row) != len(header):
+            raise InputError(f"{path}: row {i}: {len(row)} fields, header has {len(header)}")
+        for j, c in enumerate(THRUST_COLUMNS):
+            cell = row[col[c]].strip()
+            try:
+                val = float(cell)
+            except ValueError:
+                raise InputError(f"{path}: row {i}, column {c}: '{cell}' is not a number") from None
+            if not math.isfinite(val):
+                raise InputError(f"{path}: row {i}, column {c}: {cell} is not a finite number")
+            data[i - 2, j] = val
+        if i > 2 and data[i - 2, 0] <= data[i - 3, 0]:
+            raise InputError(f"{path}: row {i}, column t: {data[i - 2, 0]} is not greater than the "
+                             f"previous row's {data[i - 3, 0]} (t must increase)")
+    if data[0, 0] > 0:
+        raise InputError(f"{path}: row 2, column t: first time {data[0, 0]} must be <= 0 "
+                         "(the thrust at t = 0 must be given)")
+    return data[:, 0], data[:, 1:]
+
+
+def replay(times: np.ndarray, thrust: np.ndarray, duration: float, dt_out: float = 0.1,
+           plant: str = "nominal", initial=(0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+           timestep: float | None = None) -> np.ndarray:
+    """Rows [t, x, y, psi, u, v, r] at every output interval from 0 to duration."""
+    if plant not in PLANTS:
+        raise InputError(f"--plant {plant!r}: allowed values {', '.join(PLANTS)}")
+    if not (duration > 0 and math.isfinite(duration)):
+        raise InputError(f"--duration {duration}: must be a finite number > 0 s")
+    if not (dt_out > 0 and math.isfinite(dt_out)):
+        raise InputError(f"--dt {dt_out}: must be a finite number > 0 s")
+    initial = np.asarray(initial, dtype=float)
+    if initial.shape != (6,) or not np.all(np.isfinite(initial)):
+        raise InputError(f"--initial: expected 6 finite numbers x,y,psi,u,v,r, got {initial}")
+    opts = PlantOptions() if timestep is None else PlantOptions(timestep=timestep)
+    pl = Plant([("roboat", VesselParams.load())], options=opts)
+    pl.reset({"roboat": (initial[:3], initial[3:])})
+    n_out = int(math.floor(duration / dt_out + 1e-9)) + 1
+    t_out = np.arange(n_out) * dt_out
+    changes = times[times > 0]
+    events = sorted(set(np.round(np.concatenate([t_out, changes[changes < duration]]), 12)))
+    out = np.empty((n_out, 7))
+    k_out = 0
+    seg = np.searchsorted(times, 0.0, side="right") - 1
+    for t_ev in events:
+        if t_ev > pl.time:
+            pl.advance(t_ev - pl.time)
+        while seg + 1 < len(times) and times[seg + 1] <= t_ev + 1e-12:
+            seg += 1
+        pl.set_thrust("roboat", thrust[seg])
+        if k_out < n_out and abs(t_ev - t_out[k_out]) < 1e-9:
+            eta, nu = pl.vessel_state("roboat")
+            out[k_out] = (t_out[k_out], *eta, *nu)
+            k_out += 1
+    return out
+
+
+def write_state_csv(rows: np.ndarray, path: str | Path) -> None:
+    """Write atomically: a temporary file renamed into place, so no half-written output."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(STATE_COLUMNS)
+            for r in rows:
+                w.writerow([f"{r[0]:.6f}"] + [repr(float(v)) for v in r[1:]])
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
