@@ -17,7 +17,8 @@ n = [1, -1, -a/b, a/b] (B n = 0), so every u with B u = tau is
 u = B^+ tau + n z with one scalar z. When every step's demand is reachable (the interval
 of z allowed by u_min <= B^+ tau_i + n z_i <= u_max is non-empty for all i), the QP is
 solved in z in R^N only: a tridiagonal P and box-like rows that do not depend on the data,
-so only q, l and u are updated in place, warm-started from the shifted previous z. B u =
+so only q, l and u are updated in place, warm-started from the shifted previous z (the
+unconstrained optimum -P^-1 q is tried first and taken when inside the bounds). B u =
 tau_d then holds exactly by construction (to rounding), and z is clipped into its interval
 so the bounds hold exactly too. Only when some demand is unreachable is the full QP with
 the L1 slack above solved (about 10x slower, never raises).
@@ -153,7 +154,7 @@ class PredictiveAllocator:
                      np.full(N, -1.0), np.full(N, 1.0), verbose=False, eps_abs=s.eps,
                      eps_rel=s.eps, max_iter=s.max_iter, polishing=False,
                      warm_starting=True, check_termination=5)
-        prob = {"solver": solver, "x": None, "y": None}
+        prob = {"solver": solver, "x": None, "y": None, "P_inv": np.linalg.inv(2.0 * H)}
         self._problems[key] = prob
         return prob
 
@@ -229,6 +230,12 @@ class PredictiveAllocator:
         Dc = np.diff(C, axis=0, prepend=u_prev[None, :])  # c_i - c_{i-1}, c_{-1} = u_prev
         g = C @ Wn + Dc @ Wdn
         g[:-1] -= Dc[1:] @ Wdn
+        z = -prob["P_inv"] @ (2.0 * g)
+        if np.all(z >= lo) and np.all(z <= hi):  # no thrust bound active: exact optimum
+            prob["x"], prob["y"] = z, np.zeros(N)
+            U = np.clip(C + np.outer(z, n), self.params.u_min, self.params.u_max)
+            return U, Diagnostics(solve_time_s=time.perf_counter() - t0, iterations=0,
+                                  status="unconstrained_optimum")
         solver = prob["solver"]
         solver.update(q=2.0 * g, l=lo, u=hi)
         if prob["x"] is not None:

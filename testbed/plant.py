@@ -36,6 +36,10 @@ class PlantOptions:
             raise ValueError(f"PlantOptions.timestep = {self.timestep!r}: must be > 0 s")
 
 
+_DIVERGENCE_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
+                        mujoco.mjtWarning.mjWARN_BADQACC)
+
+
 class PlantDiverged(RuntimeError):
     """The plant state became non-finite or MuJoCo reported an instability."""
 
@@ -176,8 +180,10 @@ class Plant:
             self.contacts.update(d, m.opt.timestep)
         if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
             raise PlantDiverged(f"non-finite plant state at t = {d.time:.3f} s")
-        if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0:
-            raise PlantDiverged(f"MuJoCo reported bad accelerations at t = {d.time:.3f} s")
+        for w in _DIVERGENCE_WARNINGS:
+            if d.warning[w].number > 0:
+                raise PlantDiverged(f"MuJoCo warning {mujoco.mjtWarning(w).name} at t = {d.time:.3f} s "
+                                    "(MuJoCo reset the state): the plant diverged")
 
     def advance(self, duration: float) -> None:
         """Advance by ``duration`` s exactly: whole steps, then one shorter step if needed."""

@@ -113,6 +113,18 @@ class LocalPlannerSettings:
     """HiGHS threads, in [1, 64]."""
     terminal_weight: float = 1.0
     """Weight of the last step's tracking error relative to the others (>= 0)."""
+    lazy: bool = True
+    """Lazy constraint generation: start with the separation pairs near the reference and the
+    warm-start plans, add the pairs the plan violates (Euclidean) and re-solve. The result
+    satisfies every pair. False: all pairs at once."""
+    max_rounds: int = 6
+    """Lazy rounds before the full model is solved, in [1, 50]."""
+    active_margin: float = 0.5
+    """Lazy: pairs closer than d_safe / cos(pi/K) + this to a trial plan are activated, m (>= 0)."""
+    side_window: int = 1
+    """Obvious sides: where the shifted previous plan (or the clipped reference) clears a
+    point through direction m*, only directions within +-side_window of m* stay free
+    (-1 = all directions, exact). A restriction, so safety is kept; in [-1, 16]."""
     max_deviation: float = 4.0
     """Corridor: |p(k+i) - p~(k+i)| <= this per axis (inf-norm), m (> 0); widened per step
     to keep the measured position's reach nonempty. Bounds the reachable set for pruning."""
@@ -137,6 +149,11 @@ class LocalPlannerSettings:
         coerce_int(self, "threads", 1, 64)
         coerce_float(self, "terminal_weight", 0.0)
         coerce_float(self, "max_deviation", 0.0, None, lo_open=True)
+        if not isinstance(self.lazy, (bool, np.bool_)):
+            raise ValueError(f"LocalPlannerSettings.lazy = {self.lazy!r}: must be true or false")
+        coerce_int(self, "max_rounds", 1, 50)
+        coerce_int(self, "side_window", -1, 16)
+        coerce_float(self, "active_margin", 0.0)
 
 
 @dataclasses.dataclass
@@ -193,7 +210,9 @@ def point_masses(walls=(), obstacles=(), points=(), spacing: float = 1.0) -> np.
 
 def _dirs(k: int, offset: float = 0.0) -> np.ndarray:
     th = offset + 2 * np.pi * np.arange(k) / k
-    return np.column_stack([np.cos(th), np.sin(th)])
+    d = np.column_stack([np.cos(th), np.sin(th)])
+    d[np.abs(d) < 1e-12] = 0.0
+    return d
 
 
 def _norm_dirs(name: str) -> np.ndarray:
@@ -257,6 +276,7 @@ class LocalPlanner:
         static_points: (P, 2) point masses (obstacles, walls).
         """
         t0 = time.perf_counter()
+        self.last_timing = {}
         st = self.settings
         ref = np.asarray(global_ref, dtype=float)
         N = len(ref) - 1
@@ -348,6 +368,7 @@ class LocalPlanner:
 
     def _solve(self, p0, ref, ts, others, static_points):
         st = self.settings
+        t_start = time.perf_counter()
         N = len(ref) - 1
         R, blo, bhi = self._boxes(p0, ref, ts)
         ii, qq, dd = self._pairs(p0, R, blo, bhi, others, static_points)
@@ -356,10 +377,9 @@ class LocalPlanner:
         nq = qq @ S.T
         Ri = R[ii][:, None]
         np0 = (p0 @ S.T)[None, :]
-        box_max = np.maximum(S[:, 0] * blo[ii, :1], S[:, 0] * bhi[ii, :1]) + \
-            np.maximum(S[:, 1] * blo[ii, 1:], S[:, 1] * bhi[ii, 1:])
-        box_min = np.minimum(S[:, 0] * blo[ii, :1], S[:, 0] * bhi[ii, :1]) + \
-            np.minimum(S[:, 1] * blo[ii, 1:], S[:, 1] * bhi[ii, 1:])
+        lo_x, hi_x, lo_y, hi_y = blo[ii, :1], bhi[ii, :1], blo[ii, 1:], bhi[ii, 1:]
+        box_max = np.maximum(S[:, 0] * lo_x, S[:, 0] * hi_x) + np.maximum(S[:, 1] * lo_y, S[:, 1] * hi_y)
+        box_min = np.minimum(S[:, 0] * lo_x, S[:, 0] * hi_x) + np.minimum(S[:, 1] * lo_y, S[:, 1] * hi_y)
         gmax = np.minimum(np0 + Ri, box_max) - nq
         gmin = np.maximum(np0 - Ri, box_min) - nq
         always = (gmin >= dd[:, None] - 1e-9).any(axis=1)
@@ -368,165 +388,248 @@ class LocalPlanner:
         if possible.size and not possible.any(axis=1).all():
             return None, Diagnostics(status="infeasible (separation unreachable)", failed=True), 0, int(len(ii))
         bigM = dd[:, None] - gmin  # > 0 where not always satisfied
+        n_pairs = len(ii)
+        cands = self._candidates(p0, ref, ts)
+        # a candidate that satisfies everything (speed, corridor, Euclidean separation) is a
+        # valid plan: returned if the solver runs out of time
+        valid = None
+        vcap = st.v_max * ts * math.cos(math.pi / st.speed_sides)
+        V = _dirs(st.speed_sides)
+        for c in cands:
+            ok = np.max(np.diff(c, axis=0) @ V.T) <= vcap + 1e-7
+            ok = ok and not (np.any(c < blo - 1e-7) or np.any(c > bhi + 1e-7))
+            if st.v_min > 0:
+                ok = ok and np.min(np.linalg.norm(np.diff(c, axis=0), axis=1)) >= st.v_min * ts - 1e-7
+            if ok and n_pairs:
+                ok = bool(np.all(np.linalg.norm(c[ii] - qq, axis=1) >= dd - 1e-7))
+            if ok:
+                valid = c
+                break
+        # obvious sides: where a candidate clears a pair through direction m*, only m* and its
+        # side_window neighbours stay free (a restriction: the plan stays safe)
+        if st.side_window >= 0 and n_pairs:
+            K = st.separation_sides
+            fixed = np.zeros(n_pairs, dtype=bool)
+            for c in cands:
+                sep = np.where(possible, (c[ii] - qq) @ S.T, -np.inf)
+                m_star = np.argmax(sep, axis=1)
+                clear = (sep[np.arange(n_pairs), m_star] >= dd + 1e-7) & ~fixed
+                if not clear.any():
+                    continue
+                off = (np.arange(K)[None, :] - m_star[:, None]) % K
+                off = np.minimum(off, K - off)
+                keep = off <= st.side_window
+                possible[clear] &= keep[clear]
+                fixed |= clear
+        pairs = (ii, qq, dd, possible, bigM)
 
-        # --- columns ---------------------------------------------------------------------------
+        # --- lazy constraint generation -----------------------------------------------------
+        # Start with the pairs near the reference / the warm-start candidates; solve; add every
+        # pair the plan violates (Euclidean distance < d_safe) plus its neighbourhood; repeat.
+        near_lim = dd / math.cos(math.pi / st.separation_sides) + st.active_margin
+        active = np.zeros(n_pairs, dtype=bool)
+        if st.lazy:
+            for c in cands + [ref]:
+                active |= np.linalg.norm(c[ii] - qq, axis=1) < near_lim
+        else:
+            active[:] = True
+
+        def give_up(status, iters, nb):
+            if valid is not None:
+                return valid.copy(), Diagnostics(status=status, iterations=iters, fallback="warm_start"), nb, n_pairs
+            return None, Diagnostics(status=status, iterations=iters, failed=True), nb, n_pairs
+
+        iters_total, rounds = 0, 0
+        while True:
+            rounds += 1
+            left = st.time_limit - (time.perf_counter() - t_start)
+            if left <= 1e-3:
+                return give_up("time limit reached (no valid incumbent)", iters_total, 0)
+            idx = np.nonzero(active)[0]
+            pos, status_s, iters, nb = self._solve_subset(p0, ref, ts, R, blo, bhi, pairs, idx, cands, left)
+            iters_total += iters
+            if pos is None:
+                if status_s == "infeasible":
+                    return None, Diagnostics(status=status_s, iterations=iters_total, failed=True), nb, n_pairs
+                return give_up(status_s, iters_total, nb)
+            if n_pairs == 0:
+                break
+            dist = np.linalg.norm(pos[ii] - qq, axis=1)
+            viol = (dist < dd - 1e-6) & ~active
+            if not viol.any():
+                break
+            if status_s == "time_limit":
+                return give_up("time limit reached (plan violates lazy pairs)", iters_total, nb)
+            if rounds >= st.max_rounds:
+                active[:] = True  # last round: the full model
+            else:
+                active |= viol | (dist < near_lim)
+        self.last_timing["rounds"] = rounds
+        return pos, Diagnostics(status=status_s, iterations=iters_total), nb, n_pairs
+
+    def _candidates(self, p0, ref, ts):
+        """Warm-start candidates: shifted previous plan and the speed-clipped global reference."""
+        st = self.settings
+        N = len(ref) - 1
+        vcap = st.v_max * ts * math.cos(math.pi / st.speed_sides)
+        out = []
+        if self._prev is not None and len(self._prev) == N + 1 and N >= 2:
+            prev = self._prev
+            out.append(np.vstack([p0, prev[2:], prev[-1:] + (prev[-1:] - prev[-2:-1])]))
+        out.append(self._clipped_rollout(p0, ref, ts, vcap))
+        return out
+
+    def _solve_subset(self, p0, ref, ts, R, blo, bhi, pairs, idx, cands, time_left):
+        """Build the MILP with the separation pairs idx and solve it. Returns (pos, status, iters, nb)."""
+        st = self.settings
+        N = len(ref) - 1
+        ii_all, qq_all, dd_all, poss_all, M_all = pairs
+        ii, qq, dd, poss, bigM = ii_all[idx], qq_all[idx], dd_all[idx], poss_all[idx], M_all[idx]
+        S = _dirs(st.separation_sides)
         nx = 2 * N
-        col_lo = blo[1:].ravel().copy(); col_hi = bhi[1:].ravel().copy()
         e0 = nx
         ncols = nx + N
-        pair_cols = []
-        nb = 0
-        for k in range(len(ii)):
-            ms = np.nonzero(possible[k])[0]
-            pair_cols.append((ncols + nb, ms))
-            nb += len(ms)
-        lowc0 = ncols + nb
+        # binaries of the separation pairs: one per possible direction
+        pk, pm = np.nonzero(poss)              # pair index (local), direction
+        nb_sep = len(pk)
+        bcol = ncols + np.arange(nb_sep)
         use_vmin = st.v_min > 0
         Kl = st.speed_lower_sides if use_vmin else 0
-        nb_low = N * Kl
-        ntot = ncols + nb + nb_low
+        lowc0 = ncols + nb_sep
+        ntot = lowc0 + N * Kl
         cost = np.zeros(ntot)
         w = np.ones(N); w[-1] = st.terminal_weight
         cost[e0:e0 + N] = w
-        lo = np.concatenate([col_lo, np.zeros(N), np.zeros(nb + nb_low)])
-        hi = np.concatenate([col_hi, np.full(N, np.inf), np.ones(nb + nb_low)])
+        inf = highspy.kHighsInf
+        lo = np.concatenate([blo[1:].ravel(), np.zeros(N), np.zeros(ntot - ncols)])
+        hi = np.concatenate([bhi[1:].ravel(), np.full(N, inf), np.ones(ntot - ncols)])
         integ = np.zeros(ntot, dtype=np.int32)
         integ[ncols:] = 1
 
-        rows_idx, rows_val, rlo, rhi = [], [], [], []
-
-        def add(idx, val, l, u):
-            rows_idx.append(idx); rows_val.append(val); rlo.append(l); rhi.append(u)
-
-        # objective epigraph: e_i - n.(p~_i - p_i) >= 0  ->  e_i + n.p_i >= n.p~_i
+        blocks = []  # (width, cols (r, w), vals (r, w), lo (r,), hi (r,))
+        cxs = 2 * np.arange(N); cys = cxs + 1
+        # objective epigraph: e_i + n.p_i >= n.p~_i
         ND = _norm_dirs(st.objective_norm)
-        for i in range(1, N + 1):
-            cx, cy, ce = 2 * (i - 1), 2 * (i - 1) + 1, e0 + i - 1
-            rhs = ND @ ref[i]
-            for m in range(len(ND)):
-                add([cx, cy, ce], [ND[m, 0], ND[m, 1], 1.0], rhs[m], np.inf)
+        K = len(ND)
+        rI = np.repeat(np.arange(N), K); rM = np.tile(np.arange(K), N)
+        blocks.append((np.column_stack([cxs[rI], cys[rI], e0 + rI]),
+                       np.column_stack([ND[rM, 0], ND[rM, 1], np.ones(len(rI))]),
+                       np.einsum("ij,ij->i", ND[rM], ref[1:][rI]), np.full(len(rI), inf)))
         # speed upper bound (inscribed polygon)
         V = _dirs(st.speed_sides)
         vcap = st.v_max * ts * math.cos(math.pi / st.speed_sides)
-        for i in range(1, N + 1):
-            cx, cy = 2 * (i - 1), 2 * (i - 1) + 1
-            for m in range(len(V)):
-                if i == 1:
-                    add([cx, cy], [V[m, 0], V[m, 1]], -np.inf, vcap + V[m] @ p0)
-                else:
-                    add([cx, cy, cx - 2, cy - 2], [V[m, 0], V[m, 1], -V[m, 0], -V[m, 1]], -np.inf, vcap)
-        # speed lower bound (disjunction)
+        Kv = len(V)
+        blocks.append((np.column_stack([np.full(Kv, cxs[0]), np.full(Kv, cys[0])]), V.copy(),
+                       np.full(Kv, -inf), vcap + V @ p0))
+        if N >= 2:
+            rI = np.repeat(np.arange(1, N), Kv); rM = np.tile(np.arange(Kv), N - 1)
+            blocks.append((np.column_stack([cxs[rI], cys[rI], cxs[rI] - 2, cys[rI] - 2]),
+                           np.column_stack([V[rM], -V[rM]]), np.full(len(rI), -inf), np.full(len(rI), vcap)))
         if use_vmin:
             Lq = _dirs(Kl, math.pi / Kl)
             Mv = (st.v_min + st.v_max) * ts
-            for i in range(1, N + 1):
-                cx, cy = 2 * (i - 1), 2 * (i - 1) + 1
-                cb = [lowc0 + (i - 1) * Kl + m for m in range(Kl)]
-                for m in range(Kl):
-                    # n.(p_i - p_{i-1}) - M c >= v_min ts - M
-                    if i == 1:
-                        add([cx, cy, cb[m]], [Lq[m, 0], Lq[m, 1], -Mv], st.v_min * ts - Mv + Lq[m] @ p0, np.inf)
-                    else:
-                        add([cx, cy, cx - 2, cy - 2, cb[m]], [Lq[m, 0], Lq[m, 1], -Lq[m, 0], -Lq[m, 1], -Mv],
-                            st.v_min * ts - Mv, np.inf)
-                add(cb, [1.0] * Kl, 1.0, np.inf)
-        # separation disjunctions: n.p_i - M b >= d + n.q - M
-        for k, (c0, ms) in enumerate(pair_cols):
-            i = int(ii[k])
-            cx, cy = 2 * (i - 1), 2 * (i - 1) + 1
-            for j, m in enumerate(ms):
-                M = float(bigM[k, m])
-                add([cx, cy, c0 + j], [S[m, 0], S[m, 1], -M], dd[k] + S[m] @ qq[k] - M, np.inf)
-            add([c0 + j for j in range(len(ms))], [1.0] * len(ms), 1.0, np.inf)
-
-        # --- CSR ----------------------------------------------------------------------------------
-        starts = np.zeros(len(rows_idx) + 1, dtype=np.int32)
-        starts[1:] = np.cumsum([len(r) for r in rows_idx])
-        a_index = np.fromiter((c for r in rows_idx for c in r), np.int32, int(starts[-1]))
-        a_value = np.fromiter((v for r in rows_val for v in r), float, int(starts[-1]))
+            cb0 = lowc0 + np.arange(Kl)
+            blocks.append((np.column_stack([np.full(Kl, cxs[0]), np.full(Kl, cys[0]), cb0]),
+                           np.column_stack([Lq, np.full(Kl, -Mv)]),
+                           st.v_min * ts - Mv + Lq @ p0, np.full(Kl, inf)))
+            if N >= 2:
+                rI = np.repeat(np.arange(1, N), Kl); rM = np.tile(np.arange(Kl), N - 1)
+                blocks.append((np.column_stack([cxs[rI], cys[rI], cxs[rI] - 2, cys[rI] - 2, lowc0 + rI * Kl + rM]),
+                               np.column_stack([Lq[rM], -Lq[rM], np.full(len(rI), -Mv)]),
+                               np.full(len(rI), st.v_min * ts - Mv), np.full(len(rI), inf)))
+            rows = lowc0 + np.arange(N * Kl).reshape(N, Kl)
+            blocks.append((rows, np.ones((N, Kl)), np.ones(N), np.full(N, inf)))
+        # separation: n.p_i - M b >= d + n.q - M
+        if nb_sep:
+            i_loc = ii[pk] - 1
+            Mk = bigM[pk, pm]
+            blocks.append((np.column_stack([cxs[i_loc], cys[i_loc], bcol]),
+                           np.column_stack([S[pm, 0], S[pm, 1], -Mk]),
+                           dd[pk] + np.einsum("ij,ij->i", S[pm], qq[pk]) - Mk, np.full(nb_sep, inf)))
+        # assemble CSR; the sum rows of the separation pairs have variable width
+        cols_l, vals_l, lens_l, lo_l, hi_l = [], [], [], [], []
+        for c, v, l, u in blocks:
+            cols_l.append(c.ravel()); vals_l.append(v.ravel())
+            lens_l.append(np.full(len(c), c.shape[1])); lo_l.append(l); hi_l.append(u)
+        if nb_sep:
+            cols_l.append(bcol); vals_l.append(np.ones(nb_sep))
+            lens_l.append(np.bincount(pk, minlength=len(idx))); lo_l.append(np.ones(len(idx)))
+            hi_l.append(np.full(len(idx), inf))
+        a_index = np.concatenate(cols_l).astype(np.int32)
+        a_value = np.concatenate(vals_l).astype(float)
+        lens = np.concatenate(lens_l)
+        starts = np.concatenate([[0], np.cumsum(lens)[:-1]]).astype(np.int32)
+        rlo = np.concatenate(lo_l).astype(float); rhi = np.concatenate(hi_l).astype(float)
+        rlo[rlo == -np.inf] = -inf; rhi[rhi == np.inf] = inf
+        # a fresh instance per solve (0.1 ms): HiGHS's time_limit is checked against the
+        # instance's cumulative clock, so a reused instance times out early
+        self._h = None
         h = self._highs()
-        h.clearModel()
-        h.setOptionValue("time_limit", float(st.time_limit))
-        inf = highspy.kHighsInf
-        rlo_a = np.array(rlo, dtype=float); rhi_a = np.array(rhi, dtype=float)
-        rlo_a[~np.isfinite(rlo_a)] = -inf; rhi_a[~np.isfinite(rhi_a)] = inf
-        hi[~np.isfinite(hi)] = inf
-        nrows = len(rows_idx)
-        status = h.passModel(ntot, nrows, int(starts[-1]), 2, 1, 0.0, cost, lo, hi, rlo_a, rhi_a,
-                             starts[:-1].copy(), a_index, a_value, integ)
+        h.setOptionValue("time_limit", float(max(time_left, 1e-3)))
+        status = h.passModel(ntot, len(rlo), len(a_index), 2, 1, 0.0, cost, lo, hi, rlo, rhi,
+                             starts, a_index, a_value, integ)
+        nb = nb_sep + N * Kl
         if status == highspy.HighsStatus.kError:
-            return None, Diagnostics(status="error: passModel", failed=True), nb, len(ii)
+            return None, "error: passModel", 0, nb
 
-        # --- warm start ---------------------------------------------------------------------------
-        if st.warm_start and nb + nb_low > 0:
-            sol = self._warm_start(p0, ref, ts, ii, qq, dd, S, possible, pair_cols, ntot, ncols, lowc0, Kl, vcap, V)
+        if st.warm_start and nb > 0:
+            sol = self._warm_vector(p0, ref, ts, blo, bhi, ii, qq, dd, S, poss, pk, pm, ncols, lowc0, Kl,
+                                    ntot, cands, vcap, V)
             if sol is not None:
                 h.setSolution(ntot, np.arange(ntot, dtype=np.int32), sol)
 
         t_run = time.perf_counter()
         h.run()
-        self.last_timing = {"run_s": time.perf_counter() - t_run}
+        self.last_timing["run_s"] = self.last_timing.get("run_s", 0.0) + time.perf_counter() - t_run
         ms = h.getModelStatus()
         info = h.getInfo()
-        ms_str = h.modelStatusToString(ms)
         iters = int(max(info.simplex_iteration_count, 0))
         feasible = info.primal_solution_status == 2
         if ms == highspy.HighsModelStatus.kOptimal and feasible:
-            x = np.asarray(h.getSolution().col_value)
             status_s = "optimal"
         elif feasible and ms in (highspy.HighsModelStatus.kTimeLimit, highspy.HighsModelStatus.kInterrupt,
                                  highspy.HighsModelStatus.kSolutionLimit,
                                  highspy.HighsModelStatus.kIterationLimit):
-            x = np.asarray(h.getSolution().col_value)
             status_s = "time_limit"
         else:
-            return None, Diagnostics(status=ms_str.lower(), iterations=iters, failed=True), nb + nb_low, len(ii)
-        pos = np.vstack([p0, x[:nx].reshape(N, 2)])
-        return pos, Diagnostics(status=status_s, iterations=iters), nb + nb_low, len(ii)
+            return None, h.modelStatusToString(ms).lower(), iters, nb
+        x = np.asarray(h.getSolution().col_value)
+        return np.vstack([p0, x[:nx].reshape(N, 2)]), status_s, iters, nb
 
-    def _warm_start(self, p0, ref, ts, ii, qq, dd, S, possible, pair_cols, ntot, ncols, lowc0, Kl, vcap, V):
+    def _warm_vector(self, p0, ref, ts, blo, bhi, ii, qq, dd, S, poss, pk, pm, ncols, lowc0, Kl, ntot,
+                     cands, vcap, V):
+        """Full solution vector of the best feasible warm-start candidate (None if none)."""
         st = self.settings
         N = len(ref) - 1
-        cands = []
-        if self._prev is not None and len(self._prev) == N + 1:
-            prev = self._prev
-            shifted = np.vstack([p0, prev[2:], prev[-1:] + (prev[-1:] - prev[-2:-1])])
-            cands.append(shifted)
-        cands.append(self._clipped_rollout(p0, ref, ts, vcap))
-        _, blo, bhi = self._boxes(p0, ref, ts)
         ND = _norm_dirs(st.objective_norm)
-        best, best_cost = None, np.inf
+        w = np.ones(N); w[-1] = st.terminal_weight
+        best, best_cost, best_sep = None, np.inf, None
         for c in cands:
             steps = np.diff(c, axis=0)
             if np.max(steps @ V.T) > vcap + 1e-7:
                 continue
-            if np.any(c < blo - 1e-7) or np.any(c > bhi + 1e-7):
-                continue
             if st.v_min > 0 and np.min(np.linalg.norm(steps, axis=1)) < st.v_min * ts + 1e-7:
                 continue
-            if len(ii):
-                sep = (c[ii] - qq) @ S.T  # (npair, K)
-                ok = (sep >= dd[:, None] + 1e-7) & possible
-                if not ok.any(axis=1).all():
-                    continue
-            err = np.max((ref[1:] - c[1:]) @ ND.T, axis=1)
-            w = np.ones(N); w[-1] = st.terminal_weight
-            cost = float(w @ err)
+            if np.any(c < blo - 1e-7) or np.any(c > bhi + 1e-7):
+                continue
+            sep = (c[ii] - qq) @ S.T if len(ii) else np.zeros((0, len(S)))
+            if len(ii) and not ((sep >= dd[:, None] + 1e-7) & poss).any(axis=1).all():
+                continue
+            cost = float(w @ np.max((ref[1:] - c[1:]) @ ND.T, axis=1))
             if cost < best_cost:
-                best, best_cost = c, cost
+                best, best_cost, best_sep = c, cost, sep
         if best is None:
             return None
         x = np.zeros(ntot)
         x[:2 * N] = best[1:].ravel()
-        x[2 * N:2 * N + N] = np.max((ref[1:] - best[1:]) @ ND.T, axis=1)
+        x[2 * N:3 * N] = np.max((ref[1:] - best[1:]) @ ND.T, axis=1)
         if len(ii):
-            sep = (best[ii] - qq) @ S.T
-            for k, (c0, ms) in enumerate(pair_cols):
-                vals = np.where(possible[k, ms], sep[k, ms], -np.inf)
-                x[c0 + int(np.argmax(vals))] = 1.0
+            val = np.where(poss, best_sep, -np.inf)
+            choice = np.argmax(val, axis=1)          # direction chosen per pair
+            bcol = ncols + np.arange(len(pk))
+            x[bcol[pm == choice[pk]]] = 1.0
         if Kl:
             Lq = _dirs(Kl, math.pi / Kl)
             steps = np.diff(best, axis=0)
-            for i in range(N):
-                x[lowc0 + i * Kl + int(np.argmax(Lq @ steps[i]))] = 1.0
+            x[lowc0 + np.arange(N) * Kl + np.argmax(steps @ Lq.T, axis=1)] = 1.0
         return x

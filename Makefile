@@ -1,0 +1,36 @@
+# Set-up and the two front-door commands. `make venv` builds .venv from the pinned
+# requirements.lock (reused while the lock and pyproject.toml are unchanged).
+PYTHON ?= python3
+VENV := .venv
+UV_VERSION := 0.13.15
+STAMP := $(VENV)/.installed
+export MUJOCO_GL ?= egl
+
+.PHONY: venv run test bench lock clean
+
+venv: $(STAMP)
+
+$(STAMP): requirements.lock pyproject.toml
+	test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
+	$(VENV)/bin/python -m pip install --quiet --disable-pip-version-check uv==$(UV_VERSION)
+	$(VENV)/bin/uv pip sync --python $(VENV)/bin/python requirements.lock
+	$(VENV)/bin/uv pip install --python $(VENV)/bin/python --no-deps -e .
+	touch $(STAMP)
+
+# The main job.
+run: venv
+	$(VENV)/bin/testbed demo --out out/demo
+
+# The test suite.
+test: venv
+	$(VENV)/bin/python -m pytest -q
+
+bench: venv
+	$(VENV)/bin/testbed bench plant --json out/bench_plant.json
+
+# Re-resolve the pins (needs the package registry); commit the result.
+lock:
+	$(VENV)/bin/uv pip compile pyproject.toml --extra test --extra dask -o requirements.lock --python-version 3.11
+
+clean:
+	rm -rf $(VENV) out build dist

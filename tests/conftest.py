@@ -1,0 +1,38 @@
+import os
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+os.environ.setdefault("MUJOCO_GL", "egl")
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+
+@pytest.fixture(scope="session")
+def root() -> Path:
+    return ROOT
+
+
+@pytest.fixture(scope="session")
+def vessel_params():
+    from testbed.vessel_model import VesselParams
+
+    return VesselParams.load()
+
+
+@pytest.fixture(scope="session")
+def design_params(vessel_params):
+    from controllers.fossen import FossenParams
+
+    return FossenParams.from_yaml(ROOT / "models" / "roboat" / "params.yaml")
+
+
+def run_cli(*args, cwd=None, timeout=300):
+    import subprocess
+
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    return subprocess.run([sys.executable, "-m", "testbed", *map(str, args)], capture_output=True,
+                          text=True, cwd=cwd or ROOT, env=env, timeout=timeout)
