@@ -99,10 +99,11 @@ class NMPCSettings:
     """Factor on Q for the last stage eta(k+Np) (>= 0); 1 = the paper's plain sum."""
     rk4_substeps: int = 1
     """RK4 substeps per ts inside the prediction model (integer >= 1)."""
-    solver: str = "sqpmethod_qrqp"
+    solver: str = "fatrop"
     """NLP solver: one of 'fatrop', 'ipopt', 'sqpmethod_qrqp', 'sqpmethod_osqp'."""
-    max_iter: int = 100
-    """Iteration limit of the NLP solver (integer >= 1); hitting it counts as a failure."""
+    max_iter: int = 200
+    """Iteration limit of the NLP solver (integer >= 1); hitting it counts as a failure.
+    A cold start 8 m off the path needed 134 fatrop iterations (measured); warm 4-10."""
     tol: float = 1e-6
     """Solver tolerance (> 0)."""
 

@@ -93,6 +93,108 @@ def bench_controllers(json_file: Optional[Path] = typer.Option(None, "--json", h
         _write_json_atomic(res, json_file)
 
 
+def _load_scenario(scenario: str, seed: Optional[int], overrides: list[str]):
+    from testbed.scenario import ScenarioError, load
+
+    ov = list(overrides or [])
+    if seed is not None:
+        ov.append(f"seed={seed}")
+    try:
+        return load(scenario, ov)
+    except ScenarioError as exc:
+        _fail(str(exc))
+
+
+@app.command("list")
+def list_scenarios() -> None:
+    """The scenario registry: name, file and description."""
+    from testbed.scenario import ScenarioError, load, registry
+
+    for name, path in registry().items():
+        try:
+            sc, _ = load(str(path))
+            desc = sc.description
+        except ScenarioError as exc:
+            desc = f"INVALID: {exc}"
+        typer.echo(f"{name:<8} {desc}")
+
+
+@app.command()
+def schema(out: Optional[Path] = typer.Option(None, "--out", help="Write the JSON Schema here.")) -> None:
+    """The scenario JSON Schema (for editors)."""
+    from testbed.scenario import schema_text
+
+    text = schema_text()
+    if out:
+        out.write_text(text)
+    else:
+        typer.echo(text)
+
+
+@app.command()
+def run(scenario: str = typer.Argument(..., help="Registry name (testbed list) or a YAML path."),
+        out: Optional[Path] = typer.Option(None, "--out", help="Output folder (default runs/<name>)."),
+        seed: Optional[int] = typer.Option(None, "--seed", help="Override the scenario seed."),
+        set_: list[str] = typer.Option([], "--set", help="dotted.key=value override (repeatable)."),
+        video: bool = typer.Option(False, "--video", help="Render video.mp4 at the end.")) -> None:
+    """Run a scenario: run.mcap, kpis.json and plots in the output folder."""
+    from testbed.runner import run_scenario
+
+    sc, text = _load_scenario(scenario, seed, set_)
+    out_dir = out or Path("runs") / sc.name
+    res = run_scenario(sc, text, out_dir, progress=True)
+    k = res.kpis
+    typer.echo(f"{sc.name}: status {res.status}, sim {k['sim_time_s']:.1f} s in {k['wall_time_s']:.1f} s "
+               f"(x{k['real_time_factor']:.1f} real time); min separation {k['min_separation']:.2f} m; "
+               f"contacts vessel {k['vessel_contacts']} wall {k['wall_contacts']} obstacle {k['obstacle_contacts']}")
+    if video:
+        try:
+            from testbed.render import render_run
+        except ImportError:
+            _fail("video rendering is not available in this build (testbed.render missing)", 1)
+        render_run(out_dir / "run.mcap", out_dir / "video.mp4")
+    typer.echo(f"wrote {out_dir}")
+    raise typer.Exit(res.exit_code)
+
+
+@app.command()
+def rerun(mcap: Path = typer.Argument(..., help="A run.mcap written by testbed run."),
+          out: Optional[Path] = typer.Option(None, "--out", help="Output folder (default: <mcap dir>/rerun).")) -> None:
+    """Rerun a logged run exactly, from the scenario YAML and seed stored in its metadata."""
+    from testbed.log_reader import read_run
+    from testbed.runner import run_scenario
+    from testbed.scenario import Scenario, ScenarioError, check_semantics
+    import yaml
+
+    if not mcap.is_file():
+        _fail(f"{mcap}: no such file")
+    rec = read_run(mcap)
+    text = rec.metadata.get("scenario_yaml")
+    if not text:
+        _fail(f"{mcap}: metadata 'run' has no scenario_yaml")
+    try:
+        sc = Scenario.model_validate(yaml.safe_load(text))
+        check_semantics(sc, str(mcap))
+    except (ScenarioError, ValueError) as exc:
+        _fail(f"{mcap}: stored scenario invalid: {exc}")
+    out_dir = out or mcap.parent / "rerun"
+    res = run_scenario(sc, text, out_dir, progress=True)
+    typer.echo(f"reran {sc.name} seed {sc.seed} into {out_dir}: status {res.status}")
+    raise typer.Exit(res.exit_code)
+
+
+@app.command()
+def reproduce(out: Path = typer.Option(Path("out/reproduce"), "--out", help="Output folder."),
+              only: Optional[str] = typer.Option(None, "--only", help="Comma-separated subset, e.g. S1,S2."),
+              duration: Optional[float] = typer.Option(None, "--duration", help="Override every test's duration, s.")) -> None:
+    """Run S1-S6 and E2-E6 and write report.md beside the paper's numbers."""
+    from testbed.reproduce import reproduce as run_all
+
+    tests = only.split(",") if only else None
+    report = run_all(out, tests, duration)
+    typer.echo(f"wrote {report}")
+
+
 @app.command()
 def demo(out: Path = typer.Option(Path("out/demo"), "--out", help="Output folder."),
          seed: int = typer.Option(0, help="Seed of the random thrust sequence.")) -> None:

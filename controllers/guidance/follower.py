@@ -122,6 +122,8 @@ class FollowerPlanner:
         """Store the leader's pose (at its stamp) and predictions from received messages."""
         for m in sorted((m for m in messages if m.vessel_id == self.leader_id), key=lambda m: m.stamp):
             pose = np.asarray(m.pose, dtype=float).copy()
+            if pose.shape != (3,) or not np.all(np.isfinite(pose)):
+                continue  # corrupt message: ignored
             if self._stamps and m.stamp <= self._stamps[-1] + 1e-9:
                 if abs(m.stamp - self._stamps[-1]) > 1e-9:
                     continue  # older than what we have: ignore (out of order)
@@ -132,7 +134,7 @@ class FollowerPlanner:
                 self._stamps.append(float(m.stamp))
                 self._poses.append(pose)
             pred = np.asarray(m.predicted, dtype=float)
-            if pred.ndim == 2 and len(pred) >= 1 and m.dt > 0:
+            if pred.ndim == 2 and len(pred) >= 1 and m.dt > 0 and np.all(np.isfinite(pred)):
                 psi = np.asarray(m.predicted_psi, dtype=float)
                 if psi.shape != (len(pred),):
                     psi = np.full(len(pred), pose[2])

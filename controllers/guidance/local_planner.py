@@ -47,7 +47,8 @@ Formulation (all polygons use unit normals n_m = [cos th_m, sin th_m], th_m = 2 
 Failure never raises. Without an incumbent (infeasible, time limit, solver error) the
 ``fallback`` setting decides: "previous_slow" (default: the previous plan shifted one step,
 re-anchored at the measured position, its steps scaled by ``fallback_speed_factor``; "hold"
-when there is no previous plan), "hold" (stay at the measured position) or "global_clipped"
+when there is no previous plan or when that plan comes closer than d_safe to a point mass
+or a vessel prediction), "hold" (stay at the measured position) or "global_clipped"
 (the global reference rolled out under the speed limit, ignoring obstacles). The Diagnostics
 report status, fallback name and failed = True.
 
@@ -95,9 +96,9 @@ class LocalPlannerSettings:
     """Sides of the speed polygon inscribed in the v_max circle, in [4, 64]."""
     speed_lower_sides: int = 8
     """Directions of the v_min disjunction, in [4, 32] (used only when v_min > 0)."""
-    time_limit: float = 0.15
+    time_limit: float = 0.05
     """HiGHS time limit, s (> 0); the best feasible plan found is returned."""
-    mip_rel_gap: float = 0.01
+    mip_rel_gap: float = 0.02
     """Relative MIP gap at which HiGHS stops, in [0, 1)."""
     mip_abs_gap: float = 0.05
     """Absolute MIP gap at which HiGHS stops, m of summed tracking error (>= 0)."""
@@ -286,11 +287,16 @@ class LocalPlanner:
             pos = p0[None, :].copy()
             return self._finish(pos, psi_seed, Diagnostics(status="empty_horizon"), t0, 0, 0)
         try:
+            if not (np.all(np.isfinite(ref)) and np.all(np.isfinite(p0))):
+                raise ValueError("non-finite measured position or global reference")
             pos, diag, nb, npairs = self._solve(p0, ref[:, :2], ts, others, static_points)
         except Exception as exc:  # never raise to the caller
             pos, diag, nb, npairs = None, Diagnostics(status=f"error: {exc!r}", failed=True), 0, 0
         if pos is None:
-            pos, name = self._fallback(p0, ref[:, :2], ts)
+            if not np.all(np.isfinite(ref)):
+                ref = np.tile(np.r_[p0, psi_seed if math.isfinite(psi_seed) else 0.0], (N + 1, 1))
+                psi_seed = float(ref[0, 2])
+            pos, name = self._fallback(p0, ref[:, :2], ts, others, static_points)
             diag.fallback = name
             diag.failed = True
         return self._finish(pos, psi_seed, diag, t0, nb, npairs)
@@ -311,7 +317,21 @@ class LocalPlanner:
             out[i] = out[i - 1] + (d if n <= step_max else d * (step_max / n))
         return out
 
-    def _fallback(self, p0, ref, ts):
+    def _violates(self, pos, others, static_points) -> bool:
+        st = self.settings
+        if static_points is not None and len(static_points):
+            P = np.asarray(static_points, dtype=float).reshape(-1, 2)
+            if np.linalg.norm(pos[1:, None, :] - P[None], axis=2).min() < st.d_safe_obstacle:
+                return True
+        for o in others:
+            o = np.asarray(o, dtype=float).reshape(-1, 2)
+            if len(o):
+                idx = np.minimum(np.arange(1, len(pos)), len(o) - 1)
+                if np.linalg.norm(pos[1:] - o[idx], axis=1).min() < st.d_safe_vessel:
+                    return True
+        return False
+
+    def _fallback(self, p0, ref, ts, others=(), static_points=None):
         st = self.settings
         N = len(ref) - 1
         name = st.fallback
@@ -322,7 +342,9 @@ class LocalPlanner:
                 steps = np.zeros((1, 2))
             steps = np.vstack([steps, np.repeat(steps[-1:], max(N - len(steps), 0), axis=0)])[:N]
             pos = np.vstack([p0, p0 + np.cumsum(steps * st.fallback_speed_factor, axis=0)])
-            return pos, "previous_slow"
+            if not self._violates(pos, others, static_points):
+                return pos, "previous_slow"
+            # the slowed previous plan would cut into d_safe: hold position instead
         if name == "global_clipped":
             return self._clipped_rollout(p0, ref, ts, st.v_max * ts), "global_clipped"
         return np.tile(p0, (N + 1, 1)), "hold"
@@ -407,10 +429,13 @@ class LocalPlanner:
                 break
         # obvious sides: where a candidate clears a pair through direction m*, only m* and its
         # side_window neighbours stay free (a restriction: the plan stays safe)
-        if st.side_window >= 0 and n_pairs:
+        possible_full = possible.copy()
+        restricted = False
+        if st.side_window >= 0 and n_pairs and valid is not None:
+            restricted = True
             K = st.separation_sides
             fixed = np.zeros(n_pairs, dtype=bool)
-            for c in cands:
+            for c in ([valid] if valid is not None else []):  # only a plan valid for all pairs
                 sep = np.where(possible, (c[ii] - qq) @ S.T, -np.inf)
                 m_star = np.argmax(sep, axis=1)
                 clear = (sep[np.arange(n_pairs), m_star] >= dd + 1e-7) & ~fixed
@@ -449,6 +474,10 @@ class LocalPlanner:
             pos, status_s, iters, nb = self._solve_subset(p0, ref, ts, R, blo, bhi, pairs, idx, cands, left)
             iters_total += iters
             if pos is None:
+                if status_s == "infeasible" and restricted:
+                    restricted = False   # the side restriction was too tight: all directions
+                    pairs = (ii, qq, dd, possible_full, bigM)
+                    continue
                 if status_s == "infeasible":
                     return None, Diagnostics(status=status_s, iterations=iters_total, failed=True), nb, n_pairs
                 return give_up(status_s, iters_total, nb)
@@ -476,6 +505,7 @@ class LocalPlanner:
         if self._prev is not None and len(self._prev) == N + 1 and N >= 2:
             prev = self._prev
             out.append(np.vstack([p0, prev[2:], prev[-1:] + (prev[-1:] - prev[-2:-1])]))
+            out.append(np.vstack([p0, prev[2:], prev[-1:]]))   # last point held: safe for static points
         out.append(self._clipped_rollout(p0, ref, ts, vcap))
         return out
 

@@ -26,5 +26,5 @@ draft: 0.035       # m, rigid_mass / (rho L B Cb) with Cb = 0.85 (README)
 water_density: 1000.0  # kg/m^3, fresh canal water
 
 # --- optional quadratic / cross-flow damping (off in the nominal plant) ---
-Xuu: 2.0      # N s^2/m^2, quadratic surge drag 0.5 rho Cd A, Cd = 0.9 on 0.45 x 0.035 m^2 (README), rounded
+Xuu: 2.0      # N s^2/m^2, quadratic surge drag 0.5 rho Cd B T, Cd ~ 0.25 (rounded bow), B T = 0.0158 m^2 (README)
 crossflow_cd: 1.2  # -, 2-D cross-flow drag coefficient of a flat rectangular section (Hoerner)

@@ -1,0 +1,133 @@
+"""Agent plumbing: two agents (leader + follower) with the IdealChannel on the design model."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from controllers.agent import Agent, AgentSettings, resample_prediction
+from controllers.comm import IdealChannel
+from controllers.fossen import FossenParams, rk4_step, wrap_angle
+from controllers.guidance import FollowerPlanner, FollowerSettings, LeaderPlanner, Route
+from controllers.protocol import ControlOutput, Diagnostics, Message, Observation
+from controllers.registry import controller_names, lookup, make_agent, make_controller
+
+PARAMS = FossenParams.from_yaml(Path(__file__).resolve().parents[1] / "models/roboat/params.yaml")
+TS = 0.5
+
+
+class StubController:
+    """Tiny body-frame PD tracker of reference row 1 (plumbing tests only)."""
+
+    name = "stub"
+
+    def __init__(self, horizon=3, with_prediction=False):
+        self.horizon, self.ts, self.with_prediction = horizon, TS, with_prediction
+        self.calls = 0
+
+    def reset(self):
+        self.calls = 0
+
+    def compute(self, obs, reference):
+        self.calls += 1
+        assert reference.shape == (self.horizon + 1, 3)
+        eta, nu = np.asarray(obs.eta), np.asarray(obs.nu)
+        c, s = np.cos(eta[2]), np.sin(eta[2])
+        tgt = reference[1]
+        e = np.array([c * (tgt[0] - eta[0]) + s * (tgt[1] - eta[1]),
+                      -s * (tgt[0] - eta[0]) + c * (tgt[1] - eta[1]),
+                      wrap_angle(tgt[2] - eta[2])])
+        tau = np.array([20.0, 30.0, 4.0]) * e - np.array([8.0, 12.0, 1.5]) * nu
+        u = np.clip(np.linalg.pinv(PARAMS.B) @ tau, PARAMS.thrust_min, PARAMS.thrust_max)
+        pred = reference.copy() if self.with_prediction else None
+        return ControlOutput(u, Diagnostics(status="ok"), pred)
+
+
+def _run(agents, x, steps):
+    ch = IdealChannel()
+    log = {a.vessel_id: [] for a in agents}
+    for k in range(steps):
+        t = k * TS
+        outs = []
+        for a in agents:
+            obs = Observation(t, x[a.vessel_id][:3].copy(), x[a.vessel_id][3:].copy())
+            msgs = ch.receive(a.vessel_id, t)
+            assert all(m.vessel_id != a.vessel_id for m in msgs)
+            outs.append((a.vessel_id, a.step(obs, msgs, t)))
+        for vid, o in outs:
+            ch.send(o.message, t)
+            x[vid] = rk4_step(x[vid], o.u, PARAMS, TS, substeps=5)
+            log[vid].append((t, x[vid].copy(), o))
+    return log
+
+
+def test_two_agents_formation_on_design_model():
+    route = Route(np.array([[0.0, 0.0], [200.0, 0.0]]), speed=0.5)
+    leader = Agent("L", LeaderPlanner(route), StubController(3, with_prediction=True),
+                   static_points=np.array([[12.0, 0.4]]))
+    follower = Agent("F", FollowerPlanner("L", FollowerSettings(headway=5.0, offset=2.0)),
+                     StubController(3))
+    x = {"L": np.zeros(6), "F": np.array([-2.5, 2.0, 0, 0, 0, 0])}
+    log = _run([leader, follower], x, 120)
+    tL, xL, oL = log["L"][-1]
+    tF, xF, oF = log["F"][-1]
+    # the leader sailed ~0.5 m/s along x; the follower sits ~5 s behind, 2 m to starboard
+    assert xL[0] == pytest.approx(0.5 * 119.5, abs=1.5)
+    assert xF[0] == pytest.approx(xL[0] - 2.5, abs=1.0)
+    assert xF[1] == pytest.approx(2.0, abs=0.3)
+    # the leader's local planner kept d_safe from the object on its route
+    dmin = min(np.linalg.norm(o.reference[:, :2] - [12.0, 0.4], axis=1)[1:].min() for _, _, o in log["L"])
+    assert dmin >= 1.5 - 1e-4
+    # diagnostics per component and the message contents
+    assert set(oL.diagnostics) == {"guidance", "milp", "stub"}
+    m = oF.message
+    assert m.vessel_id == "F" and m.stamp == tF and m.dt == TS
+    assert m.predicted.shape == (follower.plan_horizon + 1, 2)
+    assert oF.reference.shape == (4, 3) and oF.global_reference.shape == (4, 3)
+    # the follower keeps d_safe from the leader's predictions
+    for (_, xl, _), (_, xf, _) in zip(log["L"], log["F"]):
+        assert np.linalg.norm(xl[:2] - xf[:2]) > 1.0
+
+
+def test_local_planner_off_tracks_global_reference():
+    route = Route(np.array([[0.0, 0.0], [50.0, 0.0]]), speed=0.5)
+    a = Agent("L", LeaderPlanner(route), StubController(2), settings=AgentSettings(local_planner=False))
+    out = a.step(Observation(0.0, np.zeros(3), np.zeros(3)), [], 0.0)
+    assert "milp" not in out.diagnostics
+    np.testing.assert_allclose(out.reference, out.global_reference)
+
+
+def test_resample_prediction_and_channel():
+    msg = Message("A", 1.0, np.array([0.0, 0.0, 0.0]), np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]]),
+                  np.zeros(3), 1.0)
+    r = resample_prediction(msg, 1.5, 3, 0.5, extrapolate=True)
+    np.testing.assert_allclose(r[:, 0], [0.5, 1.0, 1.5, 2.0])
+    r = resample_prediction(msg, 2.5, 2, 1.0, extrapolate=True)
+    np.testing.assert_allclose(r[:, 0], [1.5, 2.5, 3.5])
+    r = resample_prediction(msg, 2.5, 2, 1.0, extrapolate=False)
+    np.testing.assert_allclose(r[:, 0], [1.5, 2.0, 2.0])
+    ch = IdealChannel()
+    ch.send(msg, 1.0)
+    ch.send(Message("A", 0.5, msg.pose, msg.predicted, msg.predicted_psi, 1.0), 1.0)  # older: ignored
+    assert ch.receive("A", 2.0) == [] and ch.receive("B", 2.0)[0].stamp == 1.0
+
+
+def test_registry():
+    assert controller_names() == ["flmpc", "nmpc", "pi"]
+    with pytest.raises(ValueError, match="allowed names"):
+        make_controller("lqr", PARAMS, {})
+    with pytest.raises(ValueError, match="role"):
+        make_agent("x", StubController(), PARAMS, role="boss")
+    a = make_agent("F", StubController(), PARAMS, role="follower", leader_id="L",
+                   follower_settings={"headway": 5, "offset": -2}, local_planner=False)
+    assert a.local_planner is None and a.guidance.settings.offset == -2.0
+
+
+@pytest.mark.parametrize("name", ["pi", "nmpc", "flmpc"])
+def test_registry_builds_real_controllers(name):
+    try:
+        cls, scls = lookup(name)
+    except ImportError as exc:  # another engineer's file missing: fail loudly, never skip
+        raise AssertionError(f"controller {name} not importable: {exc!r}")
+    c = make_controller(name, PARAMS, {})
+    assert c.name == name and c.ts == pytest.approx(TS) and c.horizon >= 1
