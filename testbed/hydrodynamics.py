@@ -20,6 +20,10 @@ What this module adds, every time MuJoCo evaluates forces (every RK4 stage):
   ``qdd_F`` the world-frame acceleration of the Fossen model, eq. (1)-(7), for the same
   state and forces. MuJoCo then computes ``qdd = M_mj^-1 (F + f_p) = qdd_F`` in free
   water, exactly, whatever the tendon's aim; contacts add ``M_mj^-1 J^T lambda``.
+* with a water current V_c (NED, uniform or sampled at the hull), the Fossen model is
+  written in the relative velocity nu_r = nu - R' V_c: M nu_r_dot + C(nu_r) nu_r + D nu_r =
+  tau (exact for an irrotational constant current, Fossen 2021 sec. 10.3, because the
+  rigid-body terms cancel and a22 - a11 = m22 - m11), nu_dot = nu_r_dot + nu_c_dot;
 * the tendon is re-aimed along the current sway axis (it takes effect from the next
   mass-matrix evaluation; the free-water result above does not depend on it).
 
@@ -57,7 +61,12 @@ ACT_SRC = 40       # 4: -1 -> force = ctrl, k >= 0 -> force = act[k]
 F_LO = 44          # 4 lower force limits
 F_HI = 48          # 4 upper force limits
 CURRENT = 52       # NED current velocity (Vx, Vy), m/s; 0 in the nominal plant
-STRIDE = 56
+THR = 56           # 4 x THR_N thruster-dynamics parameters (see testbed/thrusters.py)
+THR_N = 6          # time constant s, rate limit N/s, deadband N, reverse gain -, gain -, mode
+STRIDE = THR + 4 * THR_N
+
+# thruster modes (THR slot 5)
+MODE_OK, MODE_DEAD, MODE_STUCK = 0.0, 1.0, 2.0
 
 N_GAUSS = 8
 _GX, _GW = np.polynomial.legendre.leggauss(N_GAUSS)
@@ -175,6 +184,82 @@ def _build_callback():
     GW = np.array(gw)
     carray = numba.carray
 
+    @numba.njit(inline="always")
+    def _thrust_of_act(a, ud, o):
+        """Force of a thruster with dynamics from its state a (the filtered command, N)."""
+        mode = ud[o + 5]
+        if mode == MODE_DEAD:
+            return 0.0
+        if a < 0.0:
+            a = a * ud[o + 3]
+        return a * ud[o + 4]
+
+    @numba.njit
+    def _find(udp, act_id):
+        """(block offset, thruster index) of an actuator id, or (-1, -1)."""
+        head = carray(udp, HEADER)
+        if head[0] != MAGIC or head[2] != STRIDE:
+            return -1, -1
+        nves = int(head[1])
+        ud = carray(udp, HEADER + STRIDE * nves)
+        for j in range(nves):
+            b = HEADER + STRIDE * j
+            for k in range(4):
+                if int(ud[b + ACT_ID + k]) == act_id:
+                    return b, k
+        return -1, -1
+
+    @numba.cfunc(types.float64(types.voidptr, types.voidptr, types.int32), nopython=True,
+                 error_model="numpy")
+    def act_dyn(mptr, dptr, act_id):
+        """d(act)/dt: first-order lag to the (clamped, dead-banded) command, rate-limited."""
+        da = _addr(dptr)
+        udp = _load_ptr(da + D_USERDATA)
+        if _is_null(udp):
+            return 0.0
+        b, k = _find(udp, act_id)
+        if b < 0:
+            return 0.0
+        head = carray(udp, HEADER)
+        ud = carray(udp, HEADER + STRIDE * int(head[1]))
+        o = b + THR + THR_N * k
+        if ud[o + 5] == MODE_STUCK:
+            return 0.0
+        ctrl = _load_ptr(da + D_CTRL)
+        act = _load_ptr(da + D_ACT)
+        cmd = ctrl[act_id]
+        lo = ud[b + F_LO + k]; hi = ud[b + F_HI + k]
+        if cmd < lo:
+            cmd = lo
+        elif cmd > hi:
+            cmd = hi
+        if abs(cmd) < ud[o + 2]:
+            cmd = 0.0
+        a = act[int(ud[b + ACT_SRC + k])]
+        rate = (cmd - a) / ud[o + 0]
+        lim = ud[o + 1]
+        if rate > lim:
+            rate = lim
+        elif rate < -lim:
+            rate = -lim
+        return rate
+
+    @numba.cfunc(types.float64(types.voidptr, types.voidptr, types.int32), nopython=True,
+                 error_model="numpy")
+    def act_bias(mptr, dptr, act_id):
+        """Actuator force of a thruster with dynamics (gain 0, bias = force)."""
+        da = _addr(dptr)
+        udp = _load_ptr(da + D_USERDATA)
+        if _is_null(udp):
+            return 0.0
+        b, k = _find(udp, act_id)
+        if b < 0:
+            return 0.0
+        head = carray(udp, HEADER)
+        ud = carray(udp, HEADER + STRIDE * int(head[1]))
+        act = _load_ptr(da + D_ACT)
+        return _thrust_of_act(act[int(ud[b + ACT_SRC + k])], ud, b + THR + THR_N * k)
+
     @numba.cfunc(types.void(types.voidptr, types.voidptr), nopython=True, error_model="numpy")
     def passive(mptr, dptr):
         da = _addr(dptr)
@@ -210,11 +295,11 @@ def _build_callback():
             tx = 0.0; ty = 0.0; tn = 0.0
             for k in range(4):
                 src = int(ud[b + ACT_SRC + k])
+                lo = ud[b + F_LO + k]; hi = ud[b + F_HI + k]
                 if src < 0:
                     f = ctrl[int(ud[b + ACT_ID + k])]
                 else:
-                    f = act[src]
-                lo = ud[b + F_LO + k]; hi = ud[b + F_HI + k]
+                    f = _thrust_of_act(act[src], ud, b + THR + THR_N * k)
                 if f < lo:
                     f = lo
                 elif f > hi:
@@ -250,7 +335,10 @@ def _build_callback():
                     sn += xg * fl
                 hy -= sy
                 hn -= sn
-            du = hx / m11; dv = hy / m22; dr = hn / m33
+            # nu_r_dot; the current's own body-frame rate adds S(r)-rotation of nu_c
+            # (irrotational uniform current: nu_c_dot = [r v_c, -r u_c, 0], Fossen 2021 sec. 10.3)
+            ucb = u - ur; vcb = v - vr
+            du = hx / m11 + r * vcb; dv = hy / m22 - r * ucb; dr = hn / m33
             # world-frame acceleration of the Fossen model (FLU body: v_flu = -v, r_flu = -r)
             vf = -v; dvf = -dv
             qa0 = c * du - s * dvf - td * (s * u + c * vf)
@@ -279,7 +367,7 @@ def _build_callback():
             wrap[iw] = -s
             wrap[jw] = c
 
-    return passive
+    return passive, act_dyn, act_bias
 
 
 def callback():
@@ -301,10 +389,13 @@ def install() -> None:
     Datas without a hydrodynamic context in userdata are left untouched by it, so bare
     models can be stepped in the same process.
     """
-    cb = callback()
-    cur = mujoco.get_mjcb_passive()
-    if cur is not cb.ctypes:
-        mujoco.set_mjcb_passive(cb.ctypes)
+    passive, dyn, bias = callback()
+    if mujoco.get_mjcb_passive() is not passive.ctypes:
+        mujoco.set_mjcb_passive(passive.ctypes)
+    if mujoco.get_mjcb_act_dyn() is not dyn.ctypes:
+        mujoco.set_mjcb_act_dyn(dyn.ctypes)
+    if mujoco.get_mjcb_act_bias() is not bias.ctypes:
+        mujoco.set_mjcb_act_bias(bias.ctypes)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -326,6 +417,8 @@ class VesselHydro:
     force_lo: tuple[float, float, float, float]
     force_hi: tuple[float, float, float, float]
     current_ned: tuple[float, float] = (0.0, 0.0)
+    thrusters: tuple = ()
+    """Per thruster (time constant s, rate limit N/s, deadband N, reverse gain, gain, mode)."""
 
 
 def csr_index(m: mujoco.MjModel, row: int, col: int) -> int:
@@ -359,6 +452,18 @@ def write_context(d: mujoco.MjData, vessels: list[VesselHydro]) -> None:
         ud[b + F_LO:b + F_LO + 4] = vh.force_lo
         ud[b + F_HI:b + F_HI + 4] = vh.force_hi
         ud[b + CURRENT:b + CURRENT + 2] = vh.current_ned
+        for k, prm in enumerate(vh.thrusters or ((1.0, 1e9, 0.0, 1.0, 1.0, MODE_OK),) * 4):
+            ud[b + THR + THR_N * k:b + THR + THR_N * (k + 1)] = prm
+
+
+def set_thruster(d: mujoco.MjData, vessel_index: int, thruster: int, *, gain: float | None = None,
+                 mode: float | None = None) -> None:
+    """Change one thruster's gain or mode (MODE_OK / MODE_DEAD / MODE_STUCK) mid-run (faults)."""
+    o = HEADER + STRIDE * vessel_index + THR + THR_N * thruster
+    if gain is not None:
+        d.userdata[o + 4] = gain
+    if mode is not None:
+        d.userdata[o + 5] = mode
 
 
 def set_current(d: mujoco.MjData, vessel_index: int, current_ned) -> None:

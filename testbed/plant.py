@@ -16,6 +16,7 @@ from testbed import frames, hydrodynamics
 from testbed.canal_map import CanalMap, empty_map
 from testbed.contacts import ContactMonitor
 from testbed.scene import SceneOptions, build_scene, compile_scene
+from testbed.thrusters import ThrusterSettings, ideal_context
 from testbed.vessel_model import VesselParams, wrench_map_from_moments
 
 
@@ -30,6 +31,8 @@ class PlantOptions:
     """Add quadratic surge drag and strip-theory cross-flow drag (off in the nominal plant)."""
     hydrodynamics: bool = True
     """False steps the bare MJCF (rigid body + armature only), for benchmarks and tests."""
+    thrusters: ThrusterSettings | None = None
+    """Thruster dynamics (lag, rate limit, deadband, asymmetry); None = ideal thrusters."""
 
     def __post_init__(self) -> None:
         if not (isinstance(self.timestep, (int, float)) and self.timestep > 0):
@@ -53,7 +56,8 @@ class Plant:
         self.canal_map = canal_map if canal_map is not None else empty_map()
         self.vessel_names = [n for n, _ in vessels]
         self.params = {n: p for n, p in vessels}
-        self.mjcf_root = build_scene(self.canal_map, vessels, SceneOptions(timestep=options.timestep))
+        self.mjcf_root = build_scene(self.canal_map, vessels, SceneOptions(timestep=options.timestep),
+                                     thruster_dynamics=options.thrusters is not None)
         self.model, self.xml = compile_scene(self.mjcf_root)
         self.data = mujoco.MjData(self.model)
         self._index = {n: i for i, n in enumerate(self.vessel_names)}
@@ -108,7 +112,9 @@ class Plant:
                 half_length=p.hull_length / 2,
                 wrench_map=self._wrench_map(d0, i),
                 actuator_ids=tuple(int(a) for a in self._act[i]), act_src=tuple(src),
-                force_lo=tuple(lo), force_hi=tuple(hi)))
+                force_lo=tuple(lo), force_hi=tuple(hi),
+                thrusters=(self.options.thrusters.context() if self.options.thrusters is not None
+                           else ideal_context())))
         return out
 
     def _wrench_map(self, d: mujoco.MjData, i: int) -> np.ndarray:
@@ -162,6 +168,10 @@ class Plant:
 
     def thrust(self, name: str) -> np.ndarray:
         return self.data.ctrl[self._act[self._index[name]]].copy()
+
+    def thrust_actual(self, name: str) -> np.ndarray:
+        """Force each thruster produces now, N (after dynamics, asymmetry and faults)."""
+        return self.data.actuator_force[self._act[self._index[name]]].copy()
 
     def thrust_wrench_map(self, name: str) -> np.ndarray:
         """Eq. (32) as the compiled model realises it: (3, 4) body NED wrench per N."""

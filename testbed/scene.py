@@ -133,7 +133,7 @@ def build_arena(canal_map: CanalMap, options: SceneOptions) -> mjcf.RootElement:
 
 
 def build_scene(canal_map: CanalMap, vessels: list[tuple[str, VesselParams]],
-                options: SceneOptions = SceneOptions()) -> mjcf.RootElement:
+                options: SceneOptions = SceneOptions(), thruster_dynamics: bool = False) -> mjcf.RootElement:
     """The full MJCF: arena plus ``vessels`` [(name, params), ...] attached with prefixes."""
     arena = build_arena(canal_map, options)
     names = [n for n, _ in vessels]
@@ -142,7 +142,7 @@ def build_scene(canal_map: CanalMap, vessels: list[tuple[str, VesselParams]],
     for name, params in vessels:
         if not name or "/" in name:
             raise ValueError(f"vessel name {name!r}: must be non-empty without '/'")
-        arena.worldbody.attach(build_vessel(name, params))
+        arena.worldbody.attach(build_vessel(name, params, thruster_dynamics=thruster_dynamics))
     arena.size.nuserdata = hydrodynamics.userdata_size(len(vessels))
     return arena
 

@@ -116,8 +116,12 @@ def vessel_xml_path(model: str = "roboat") -> Path:
     return resources.vessel_dir(model) / f"{model}.xml"
 
 
-def build_vessel(name: str, params: VesselParams, model: str = "roboat") -> mjcf.RootElement:
-    """The vessel MJCF with ``params`` written into it; ``name`` becomes its name prefix."""
+def build_vessel(name: str, params: VesselParams, model: str = "roboat",
+                 thruster_dynamics: bool = False) -> mjcf.RootElement:
+    """The vessel MJCF with ``params`` written into it; ``name`` becomes its name prefix.
+
+    ``thruster_dynamics``: the four ``motor`` actuators become ``general`` actuators with one
+    activation state each (dyntype/biastype ``user``, see testbed/thrusters.py)."""
     root = mjcf.from_path(str(vessel_xml_path(model)))
     root.model = name
     L, B, H, T = params.hull_length, params.hull_beam, params.hull_height, params.draft
@@ -146,7 +150,14 @@ def build_vessel(name: str, params: VesselParams, model: str = "roboat") -> mjcf
     for site, (x, y) in ned.items():
         root.find("site", site).pos = [x, -y, zt]
     for act in ("u1", "u2", "u3", "u4"):
-        root.find("actuator", act).ctrlrange = [params.thrust_min, params.thrust_max]
+        el = root.find("actuator", act)
+        el.ctrlrange = [params.thrust_min, params.thrust_max]
+        if thruster_dynamics:
+            site, gear = el.site, list(el.gear)
+            el.remove()
+            root.actuator.add("general", name=act, site=site, gear=gear,
+                              ctrlrange=[params.thrust_min, params.thrust_max], ctrllimited=True,
+                              dyntype="user", gaintype="fixed", gainprm=[0.0], biastype="user")
     return root
 
 

@@ -8,7 +8,8 @@ import pytest
 from controllers.agent import Agent, AgentSettings, resample_prediction
 from controllers.comm import IdealChannel
 from controllers.fossen import FossenParams, rk4_step, wrap_angle
-from controllers.guidance import FollowerPlanner, FollowerSettings, LeaderPlanner, Route
+from controllers.guidance import (FollowerPlanner, FollowerSettings, LeaderPlanner, LocalPlanner,
+                                  LocalPlannerSettings, Route)
 from controllers.protocol import ControlOutput, Diagnostics, Message, Observation
 from controllers.registry import controller_names, lookup, make_agent, make_controller
 
@@ -63,20 +64,23 @@ def _run(agents, x, steps):
 
 def test_two_agents_formation_on_design_model():
     route = Route(np.array([[0.0, 0.0], [200.0, 0.0]]), speed=0.5)
+    generous = LocalPlannerSettings(time_limit=2.0)   # results must not depend on CPU speed
     leader = Agent("L", LeaderPlanner(route), StubController(3, with_prediction=True),
-                   static_points=np.array([[12.0, 0.4]]))
+                   LocalPlanner(generous), static_points=np.array([[12.0, 0.4]]))
     follower = Agent("F", FollowerPlanner("L", FollowerSettings(headway=5.0, offset=2.0)),
-                     StubController(3))
+                     StubController(3), LocalPlanner(generous))
     x = {"L": np.zeros(6), "F": np.array([-2.5, 2.0, 0, 0, 0, 0])}
     log = _run([leader, follower], x, 120)
     tL, xL, oL = log["L"][-1]
     tF, xF, oF = log["F"][-1]
     # the leader sailed ~0.5 m/s along x; the follower sits ~5 s behind, 2 m to starboard
-    assert xL[0] == pytest.approx(0.5 * 119.5, abs=1.5)
+    assert xL[0] == pytest.approx(0.5 * (tL + TS), abs=1.5)   # 120 steps = 60 s at 0.5 m/s
     assert xF[0] == pytest.approx(xL[0] - 2.5, abs=1.0)
     assert xF[1] == pytest.approx(2.0, abs=0.3)
     # the leader's local planner kept d_safe from the object on its route
-    dmin = min(np.linalg.norm(o.reference[:, :2] - [12.0, 0.4], axis=1)[1:].min() for _, _, o in log["L"])
+    dmin = min(np.linalg.norm(o.reference[:, :2] - [12.0, 0.4], axis=1)[1:].min() for _, _, o in log["L"]
+               if not o.diagnostics["milp"].failed)
+    assert sum(o.diagnostics["milp"].failed for _, _, o in log["L"]) == 0
     assert dmin >= 1.5 - 1e-4
     # diagnostics per component and the message contents
     assert set(oL.diagnostics) == {"guidance", "milp", "stub"}
