@@ -19,7 +19,7 @@ $(STAMP): requirements.lock pyproject.toml
 
 # The main job.
 run: venv
-	$(VENV)/bin/testbed demo --out out/demo
+	$(VENV)/bin/testbed reproduce --out out/reproduce
 
 # The test suite.
 test: venv

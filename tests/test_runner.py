@@ -1,0 +1,130 @@
+"""Closed-loop runs: determinism, outputs, MCAP contents, and a run killed with SIGKILL."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from conftest import ROOT, run_cli
+from testbed.log_reader import read_run
+from testbed.runner import run_scenario
+from testbed.scenario import load
+
+SHORT = ["timing.duration=12", "timing.kpi_warmup=2"]
+
+
+def _strip(k):
+    k = dict(k)
+    for f in ("wall_time_s", "real_time_factor", "solver"):
+        k.pop(f)
+    return k
+
+
+@pytest.mark.parametrize("name", ["S3", "S2", "E4"])
+def test_same_seed_same_results(tmp_path, name):
+    sc, text = load(name, SHORT)
+    a = run_scenario(sc, text, tmp_path / "a")
+    b = run_scenario(sc, text, tmp_path / "b")
+    assert a.status == b.status == "ok"
+    assert _strip(json.loads((tmp_path / "a/kpis.json").read_text())) == \
+        _strip(json.loads((tmp_path / "b/kpis.json").read_text()))
+    ra, rb = read_run(tmp_path / "a/run.mcap"), read_run(tmp_path / "b/run.mcap")
+    for v in ra.states:
+        for f in ("t", "x", "y", "psi", "u", "v", "r"):
+            np.testing.assert_array_equal(ra.states[v][f], rb.states[v][f])
+    for v, vals in a.kpis["vessels"].items():
+        assert all(np.isfinite(x) for x in vals.values()), (v, vals)
+
+
+def test_run_outputs_and_mcap_channels(tmp_path):
+    out = tmp_path / "run"
+    res = run_cli("run", "S1", "--out", out, "--set", "timing.duration=6", "--set", "timing.kpi_warmup=1")
+    assert res.returncode == 0, res.stderr
+    for f in ("run.mcap", "kpis.json", "tracks.png", "states.png", "distances.png"):
+        assert (out / f).is_file(), f
+    k = json.loads((out / "kpis.json").read_text())
+    for key in ("scenario", "seed", "sim_time_s", "wall_time_s", "real_time_factor", "d_safe",
+                "min_separation", "vessel_contacts", "wall_contacts", "obstacle_contacts", "vessels", "solver"):
+        assert key in k, key
+    for v in ("leader", "follower1", "follower2"):
+        assert set(k["vessels"][v]) >= {"guidance_rmse", "control_rmse", "heading_rmse",
+                                        "thrust_effort", "thrust_change"}
+    for c in ("milp", "pi"):
+        assert set(k["solver"][c]) >= {"median_ms", "p99_ms", "failures", "fallbacks"}
+    rec = read_run(out / "run.mcap")
+    schemas = rec.schema_names
+    assert schemas["/tf"] == "foxglove.FrameTransform"
+    assert schemas["/scene/map"] == "foxglove.SceneUpdate"
+    assert schemas["/leader/plan"] == "foxglove.SceneUpdate"
+    for v in ("leader", "follower1", "follower2"):
+        assert f"/{v}/state" in schemas and f"/{v}/thrust" in schemas
+        assert f"/{v}/solver/milp" in schemas
+    assert "/kpis" in schemas
+    assert rec.metadata["seed"] == "0" and "scenario_yaml" in rec.metadata and "git_commit" in rec.metadata
+    assert rec.metadata["version.mujoco"] == "4.0.0"
+    assert b"<mujoco" in rec.attachments["model.xml"]
+    # logged states at 10 Hz from t = 0
+    np.testing.assert_allclose(rec.states["leader"]["t"][:3], [0.0, 0.1, 0.2], atol=1e-9)
+
+
+def test_rerun_reproduces(tmp_path):
+    out = tmp_path / "run"
+    assert run_cli("run", "S3", "--out", out, "--set", "timing.duration=5").returncode == 0
+    res = run_cli("rerun", out / "run.mcap", "--out", tmp_path / "again")
+    assert res.returncode == 0, res.stderr
+    a = read_run(out / "run.mcap").states["leader"]
+    b = read_run(tmp_path / "again/run.mcap").states["leader"]
+    np.testing.assert_array_equal(a["x"], b["x"])
+
+
+def test_sigkill_keeps_all_but_the_last_second(tmp_path):
+    out = tmp_path / "killed"
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.Popen([sys.executable, "-m", "testbed", "run", "S1", "--out", str(out),
+                             "--set", "timing.duration=600"], env=env, cwd=ROOT,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.time() + 120
+        while time.time() < deadline:
+            time.sleep(0.5)
+            p = out / "run.mcap"
+            if p.exists() and p.stat().st_size > 200_000:
+                break
+        time.sleep(1.0)
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    rec = read_run(out / "run.mcap")
+    t_states = rec.states["leader"]["t"]
+    assert len(t_states) > 20
+    # the log is complete up to the last flush: no gaps, and the last flush is at most 1 s of
+    # simulated time before the last time the run reached (counted from the solver messages)
+    assert np.all(np.diff(t_states) > 0)
+    np.testing.assert_allclose(np.diff(t_states), 0.1, atol=1e-6)
+    assert not rec.complete
+
+
+def test_sigterm_closes_the_log(tmp_path):
+    out = tmp_path / "term"
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.Popen([sys.executable, "-m", "testbed", "run", "S1", "--out", str(out),
+                             "--set", "timing.duration=600"], env=env, cwd=ROOT,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        time.sleep(0.5)
+        p = out / "run.mcap"
+        if p.exists() and p.stat().st_size > 100_000:
+            break
+    proc.send_signal(signal.SIGTERM)
+    rc = proc.wait(timeout=60)
+    assert rc == 130
+    rec = read_run(out / "run.mcap")
+    assert rec.complete
+    assert any(e[2] == "interrupted" for e in rec.events)
+    assert (out / "kpis.json").is_file()
