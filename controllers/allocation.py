@@ -92,6 +92,11 @@ class PredictiveAllocator:
         self._Bpinv = np.linalg.pinv(params.B)
         self._n = np.array([1.0, -1.0, -params.a / params.b, params.a / params.b])
 
+    def prepare(self, N: int) -> None:
+        """Build the QPs for horizon N now, not on the first ``allocate`` call."""
+        self._reduced(N)
+        self._problem(N)
+
     def reset(self) -> None:
         """Forget warm starts."""
         for prob in self._problems.values():

@@ -170,6 +170,7 @@ def run(json_path: str | os.PathLike | None = None, steps: int = 200) -> dict:
                            "plant": "design model rk4_step, 5 substeps, thrust held over ts",
                            "local_planner": "on for all vessels"}}
     milp_times = []
+    milp_failed = 0
     milp_settings = None
     for name in ("pi", "nmpc", "flmpc"):
         try:
@@ -186,8 +187,9 @@ def run(json_path: str | os.PathLike | None = None, steps: int = 200) -> dict:
                  "settings": res["settings"]}
         out[name] = entry
         milp_times += t.get("milp", [])
+        milp_failed += res["fails"].get("milp", 0)
         milp_settings = res["milp_settings"]
-    out["milp"] = {**_stats(milp_times), "settings": milp_settings,
+    out["milp"] = {**_stats(milp_times), "failed": milp_failed, "settings": milp_settings,
                    "note": "pooled over the local planners of all vessels of the closed-loop runs"}
     out["milp_scaling"] = milp_scaling()
     out["wall_time_s"] = time.perf_counter() - t0

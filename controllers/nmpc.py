@@ -18,20 +18,27 @@ A heading step from 3.0 to -3.0 rad therefore becomes a step from 3.0 to 2 pi - 
 Warm start: the previous solution shifted by one stage (last stage repeated), primal and
 dual (lam_g, lam_x) where the solver accepts them.
 
-Solver chosen by measurement (closed loop on the design model, 10 m-radius circle at
-0.5 m/s plus the heading step, 400 steps, Np = 10, ts = 0.5 s, Q = diag(1, 1, 1),
-R = 1e-3 I, one core of the 2-core build machine, solve time = wall time of the nlpsol
-call incl. the Python/CasADi call overhead):
+Solver chosen by measurement. Closed loop on the design model, 10 m-radius circle at
+0.5 m/s, start 1 m off the path, 400 steps, Np = 10, ts = 0.5 s, default weights; wall
+time of one ``compute`` call (all Python/CasADi overhead included, perf_counter) on the
+2-core build machine, quiet (load ~2.7); in brackets the same under a load of ~5 from
+other jobs, where the wall-clock tail is preemption (the thread's CPU-time p99 stayed
+1.8 / 2.7 / 1.1 / 1.7 ms):
 
-    solver                           median    p99      max     iterations (median)
-    fatrop (structure 'auto')        0.50 ms   0.95 ms  1.1 ms  6
-    ipopt  (mumps, warm start)       4.8 ms    9.6 ms   12 ms   8
-    sqpmethod + qrqp                 1.7 ms    6.5 ms   15 ms   2
-    sqpmethod + osqp                 1.6 ms    3.9 ms   10 ms   2
+    solver              median     p99               far-off start (8 m, 1.5 rad off)
+    fatrop ('auto')     1.32 ms    1.53 ms  (13.5)   converges; 6/160 solves fall back
+    ipopt (mumps)       1.98 ms    2.63 ms  (10.2)   converges; 0/160 fall back
+    sqpmethod + qrqp    0.75 ms    1.25 ms  (8.0)    diverges: 160/160 fail, solves 9-17 s
+    sqpmethod + osqp    1.10 ms    1.27 ms  (14.7)   diverges: 160/160 fail
 
-fatrop (a structure-exploiting interior-point method: Riccati recursion over the stages)
-is the default; ``NMPCSettings.solver`` selects the others. Reproduce with
-``.venv/bin/python -m controllers.nmpc`` (prints the table for all solvers).
+fatrop (structure-exploiting interior point: a Riccati recursion over the stages) is the
+default: within 2x of the SQP variants in nominal tracking and inside the 2 ms goal, and,
+unlike them, robust from far-off starts (sqpmethod + qrqp with the exact and with a
+Gauss-Newton Hessian both stepped into NaN there). ipopt is the more robust but slower
+alternative. Its time goes mostly into evaluating the exact Hessian of the
+RK4 map (~25k SX instructions, ~0.13 ms per iteration); JIT-compiling it took 27 s at
+construction for ~15 % gain, so it is not used. ``NMPCSettings.solver`` selects the
+others. Reproduce: ``.venv/bin/python tests/_closed_loop.py nmpc_all 400``.
 
 The solver never raises to the caller: on a failed solve (or any exception) the shifted
 previous plan's next input is returned, clipped to the thruster limits, with
@@ -95,6 +102,13 @@ class NMPCSettings:
     """Diagonal of Q, weights on [x, y, psi] errors: 1/m^2, 1/m^2, 1/rad^2 (each >= 0)."""
     r_diag: tuple[float, float, float, float] = (1e-3, 1e-3, 1e-3, 1e-3)
     """Diagonal of the 4x4 R, weight per thruster force, 1/N^2 (each > 0)."""
+    nu_max: tuple[float, float, float] = (2.0, 1.0, 1.0)
+    """Bounds |u|, |v|, |r| on the predicted velocities of stages 1..Np: m/s, m/s, rad/s
+    (each > 0). They keep the prediction where one RK4 step per ts is accurate
+    (|r| ts <= 0.5 rad); without them, from a start 8 m off the path, fatrop found plans
+    spinning at > 5 rad/s that exploit the RK4 error, then hung (measured). They are far
+    above the tested operating speeds (0.5 m/s) and reachable from any practical state
+    within one step (decelerations up to 3 m/s^2 and 20 rad/s^2 are available)."""
     terminal_weight: float = 1.0
     """Factor on Q for the last stage eta(k+Np) (>= 0); 1 = the paper's plain sum."""
     rk4_substeps: int = 1
@@ -113,6 +127,7 @@ class NMPCSettings:
         check_float(own, "ts", self.ts, 0.0)
         object.__setattr__(self, "q_diag", check_vector(own, "q_diag", self.q_diag, 3, True))
         object.__setattr__(self, "r_diag", check_vector(own, "r_diag", self.r_diag, 4, False))
+        object.__setattr__(self, "nu_max", check_vector(own, "nu_max", self.nu_max, 3, False))
         check_float(own, "terminal_weight", self.terminal_weight, 0.0, lo_open=False)
         check_int(own, "rk4_substeps", self.rk4_substeps, 1)
         if self.solver not in _SOLVERS:
@@ -196,6 +211,8 @@ class NMPC:
         for i in range(N):
             lbw[10 * i + 6: 10 * i + 10] = p.u_min
             ubw[10 * i + 6: 10 * i + 10] = p.u_max
+            lbw[10 * (i + 1) + 3: 10 * (i + 1) + 6] = -np.asarray(s.nu_max)
+            ubw[10 * (i + 1) + 3: 10 * (i + 1) + 6] = np.asarray(s.nu_max)
         self._lbw, self._ubw = lbw, ubw
         self._ng = 6 * (N + 1)
         self._zeros_g = np.zeros(self._ng)
@@ -214,9 +231,11 @@ class NMPC:
         N = self.horizon
         w = np.zeros(10 * N + 6)
         x = x0.copy()
+        nu_max = np.asarray(self.settings.nu_max)
         for i in range(N):
             w[10 * i: 10 * i + 6] = x
-            x = rk4_step(x, np.zeros(4), self.params, self.ts)
+            x = rk4_step(x, np.zeros(4), self.params, self.ts, substeps=4)
+            x[3:] = np.clip(x[3:], -nu_max, nu_max)  # the guess within the state bounds
         w[10 * N:] = x
         return w
 
@@ -288,7 +307,7 @@ class NMPC:
             j = min(i + 1, N - 1)
             ws[10 * i: 10 * i + 6] = X[i + 1]
             ws[10 * i + 6: 10 * i + 10] = U[j]
-        ws[10 * N:] = rk4_step(X[N], U[N - 1], self.params, self.ts)
+        ws[10 * N:] = X[N]
         lg = lam_g.reshape(N + 1, 6)  # [x0 constraint, gap 0..N-1]
         self._lam_g = np.concatenate([lg[1:].ravel(), lg[-1]])
         self._lam_x = np.concatenate([lam_x[10:10 * N], lam_x[10 * N - 10:10 * N], np.zeros(6)])
@@ -303,6 +322,3 @@ class NMPC:
                            status=status, fallback=None, failed=False)
         return ControlOutput(u=u, diagnostics=diag, predicted_eta=pred)
 
-
-if __name__ == "__main__":  # solver comparison, see the module docstring
-    pass

@@ -169,6 +169,36 @@ class Plant:
     def thrust(self, name: str) -> np.ndarray:
         return self.data.ctrl[self._act[self._index[name]]].copy()
 
+    def set_disturbance(self, name: str, tau_body_ned) -> None:
+        """Environmental wrench [X, Y, N] (body NED, N and N m) on a vessel, held until changed.
+
+        Applied through qfrc_applied in world coordinates at the current heading; the
+        hydrodynamics treat it like thrust (it sees the added mass)."""
+        i = self._index[name]
+        th = float(self.data.qpos[self._qadr[i][2]])
+        c, s = math.cos(th), math.sin(th)
+        X, Y_flu, N_flu = frames.body_ned_to_flu(np.asarray(tau_body_ned, dtype=float))
+        self.data.qfrc_applied[self._vadr[i]] = (c * X - s * Y_flu, s * X + c * Y_flu, N_flu)
+
+    def set_current(self, name: str, velocity_ned) -> None:
+        """Water velocity [Vx, Vy] (NED, m/s) at the vessel; forces act on nu - R' V_c."""
+        hydrodynamics.set_current(self.data, self._index[name], velocity_ned)
+
+    def set_thruster_fault(self, name: str, thruster: int, kind: str, gain: float = 1.0) -> None:
+        """Fault of thruster 1..4: "dead", "stuck" (holds its present thrust), "gain" (reduced gain)
+        or "ok". Needs thruster dynamics (PlantOptions.thrusters)."""
+        if self.options.thrusters is None:
+            raise ValueError("thruster faults need thruster dynamics (PlantOptions.thrusters)")
+        if thruster not in (1, 2, 3, 4):
+            raise ValueError(f"thruster = {thruster}: allowed 1, 2, 3, 4")
+        i = self._index[name]
+        modes = {"ok": hydrodynamics.MODE_OK, "dead": hydrodynamics.MODE_DEAD,
+                 "stuck": hydrodynamics.MODE_STUCK, "gain": hydrodynamics.MODE_OK}
+        if kind not in modes:
+            raise ValueError(f"fault kind {kind!r}: allowed {sorted(modes)}")
+        hydrodynamics.set_thruster(self.data, i, thruster - 1, mode=modes[kind],
+                                   gain=gain if kind == "gain" else None)
+
     def thrust_actual(self, name: str) -> np.ndarray:
         """Force each thruster produces now, N (after dynamics, asymmetry and faults)."""
         return self.data.actuator_force[self._act[self._index[name]]].copy()

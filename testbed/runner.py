@@ -35,10 +35,10 @@ from pathlib import Path
 import numpy as np
 
 from controllers import registry as creg
-from controllers.comm import IdealChannel
 from controllers.fossen import FossenParams
 from controllers.protocol import Observation
 from testbed import kpis as kpi_mod
+from testbed.environment import build_environment
 from testbed.plant import Plant, PlantDiverged, PlantOptions
 from testbed.scenario import Scenario, build_map
 from testbed.vessel_model import VesselParams
@@ -139,18 +139,17 @@ def build_agents(sc: Scenario, design: dict[str, FossenParams], cmap):
 
 def run_scenario(sc: Scenario, scenario_yaml: str, out_dir: Path | None, *, progress: bool = False,
                  write_outputs: bool = True) -> RunResult:
-    rng = np.random.default_rng(sc.seed)   # the run's one generator (noise sources come later)
-    del rng
+    rng = np.random.default_rng(sc.seed)   # the run's one generator; every noise source gets a child
     cmap = build_map(sc)
     plant_params, design = vessel_params_for(sc)
     names = [v.name for v in sc.vessels]
+    env, thrusters, quad = build_environment(sc, cmap, rng, design)
     plant = Plant([(n, plant_params[n]) for n in names], cmap,
-                  PlantOptions(timestep=sc.timing.physics_dt,
-                               quadratic_damping=sc.plant.quadratic_damping))
+                  PlantOptions(timestep=sc.timing.physics_dt, quadratic_damping=quad, thrusters=thrusters))
     plant.reset({v.name: ((v.initial.x, v.initial.y, v.initial.psi), (v.initial.u, v.initial.v, v.initial.r))
                  for v in sc.vessels})
     agents = build_agents(sc, design, cmap)
-    channel = IdealChannel()
+    channel = env.channel
     dt = sc.timing.physics_dt
     Tc = sc.timing.control_period
     n_sub = int(round(Tc / dt))
@@ -216,6 +215,9 @@ def run_scenario(sc: Scenario, scenario_yaml: str, out_dir: Path | None, *, prog
         bar = tqdm(total=n_ctrl, desc=sc.name, unit="step", leave=False)
     last_flush = 0.0
     with _Stop() as stop:
+        env.start(plant)
+        for t0, t1 in env.gnss_dropouts:
+            event(0.0, "info", "gnss_dropout_scheduled", f"GNSS dropout {t0:.1f}-{t1:.1f} s (all vessels)")
         record_states(0.0)
         for k in range(n_ctrl):
             t = plant.time
@@ -230,9 +232,14 @@ def run_scenario(sc: Scenario, scenario_yaml: str, out_dir: Path | None, *, prog
                 fc_idx += 1
             inbox = {n: channel.receive(n, t) for n in names}
             for n in names:
-                eta, nu = plant.vessel_state(n)
+                obs = env.observation(plant, n, t)
+                eta = obs.eta
+                fault = env.solver_fault_active(n, t)
+                inject = getattr(agents[n].controller, "inject_failure", None)
+                if inject is not None:
+                    inject(fault)
                 c0 = time.perf_counter()
-                out = agents[n].step(Observation(t, eta, nu), inbox[n], t)
+                out = agents[n].step(obs, inbox[n], t)
                 solve = time.perf_counter() - c0
                 if out.message is not None:
                     channel.send(out.message, t)
@@ -251,7 +258,7 @@ def run_scenario(sc: Scenario, scenario_yaml: str, out_dir: Path | None, *, prog
                                                     "fallback": dg.fallback or "", "failed": bool(dg.failed)})
                 ref = np.asarray(out.reference)
                 gref = np.asarray(out.global_reference)
-                traces[n].add(t, eta, u, ref[min(1, len(ref) - 1)], gref[min(1, len(gref) - 1)])
+                traces[n].add(t, plant.vessel_state(n)[0], u, ref[min(1, len(ref) - 1)], gref[min(1, len(gref) - 1)])
                 if log is not None:
                     pred = out.message.predicted if out.message is not None else ref[:, :2]
                     log.log_plan(t, n, ref, pred, gref)
@@ -270,6 +277,7 @@ def run_scenario(sc: Scenario, scenario_yaml: str, out_dir: Path | None, *, prog
                         if steps <= j:
                             plant.set_thrust(n, u)
                             pending.pop(n)
+                    env.physics_step(plant, event)
                     plant.step(1)
                     for ev in plant.contacts.new_events:
                         event(plant.time, "error" if ev.kind == "vessel" else "warning", f"contact_{ev.kind}",

@@ -149,10 +149,50 @@ class TimingSpec(_Strict):
         return self
 
 
+class ThrusterFaultSpec(_Strict):
+    t: float = Field(ge=0, description="Time the fault occurs, s")
+    vessel: str = Field(description="Vessel name")
+    thruster: int = Field(ge=1, le=4, description="Thruster 1..4 (eq. 32 order)")
+    kind: Literal["dead", "stuck", "gain", "ok"] = Field(description="dead: no thrust; stuck: holds its thrust; gain: reduced gain; ok: repaired")
+    gain: float = Field(1.0, gt=0, description="Thrust gain for kind 'gain', -")
+
+
+class SolverFaultSpec(_Strict):
+    t0: float = Field(ge=0, description="Start of the forced solver failure, s")
+    t1: float = Field(gt=0, description="End of the forced solver failure, s")
+    vessel: str = Field(description="Vessel whose controller is made to fail")
+
+
+_Component = Optional[Any]
+
+
 class PlantSpec(_Strict):
-    fidelity: Literal["nominal"] = Field("nominal", description="Plant fidelity preset: nominal")
+    fidelity: Literal["nominal", "field"] = Field(
+        "nominal", description="Preset: nominal (Table I exactly) or field (the E tests' conditions: wind, "
+                               "current, RTK-GNSS/compass/gyro with an EKF, thruster lag)")
     quadratic_damping: bool = Field(False, description="Quadratic surge and cross-flow drag (off in nominal)")
     compute_in_the_loop: bool = Field(False, description="Measured solve time delays when new thrust takes effect")
+    current: _Component = Field(None, description="Water current {kind: uniform, speed m/s, direction rad (toward)} "
+                                                  "or {kind: canal, CanalCurrentSettings...}; false = off")
+    wind: _Component = Field(None, description="WindSettings fields (mean_speed m/s, direction_from rad, gusts...); false = off")
+    waves: _Component = Field(None, description="WaveSettings fields (hs m, tp s, ...; wakes: [WakeEvent...]); false = off")
+    bank: _Component = Field(None, description="BankSettings fields (bank suction near quays); false = off")
+    thrusters: _Component = Field(None, description="ThrusterSettings fields (time_constant s, rate_limit N/s, deadband N, "
+                                                    "reverse_gain, gain); false = ideal thrusters")
+    sensors: _Component = Field(None, description="{gnss: rtk|standard|{...}, gnss_dropouts: [[t0, t1] s], compass, gyro, ekf}; "
+                                                  "agents get the EKF estimate, never the true state; false = off")
+    comm: _Component = Field(None, description="LinkSettings fields (delay s, jitter s, loss_prob, p_gb, p_bg, loss_good, "
+                                               "loss_bad, max_rate Hz) + sender_outages {vessel: [[t0, t1]]}; false = ideal")
+    thruster_faults: list[ThrusterFaultSpec] = Field(default_factory=list, description="Scheduled thruster faults")
+    solver_faults: list[SolverFaultSpec] = Field(default_factory=list, description="Forced controller failures")
+    disturbance_period: float = Field(0.05, gt=0, description="Update period of wrenches and currents, s")
+
+    @field_validator("current", "wind", "waves", "bank", "thrusters", "sensors", "comm")
+    @classmethod
+    def _component(cls, v):
+        if v is None or v is False or isinstance(v, dict):
+            return v
+        raise ValueError("expected a mapping of settings, or false to switch it off")
 
 
 class OutputsSpec(_Strict):
@@ -356,12 +396,36 @@ def check_semantics(sc: Scenario, source: str) -> None:
         if cmap.clearance(wp) < 0.5:
             raise ScenarioError(f"{source}: route.waypoints.{i}: waypoint {list(wp)} is inside or within "
                                 "0.5 m of a wall or obstacle")
+    try:
+        import numpy as np
+        from testbed.environment import build_environment
+
+        build_environment(sc, cmap, np.random.default_rng(0),
+                          {v.name: None for v in sc.vessels} if not sc.plant.sensors and sc.plant.fidelity != "field"
+                          else _design_params(sc))
+    except ValueError as exc:
+        raise ScenarioError(f"{source}: {exc}") from None
+    names = [v.name for v in sc.vessels]
+    for i, f in enumerate(sc.plant.solver_faults):
+        if f.vessel not in names:
+            raise ScenarioError(f"{source}: plant.solver_faults.{i}.vessel: unknown vessel '{f.vessel}'; allowed {names}")
     for key, factory in (("local_planner", "LocalPlannerSettings"), ("leader", "LeaderSettings"),
                          ("follower", "FollowerSettings")):
         try:
             creg.make_guidance_settings(key, getattr(sc.guidance, key))
         except (TypeError, ValueError) as exc:
             raise ScenarioError(f"{source}: guidance.{key}: {exc}") from None
+
+
+def _design_params(sc: Scenario) -> dict:
+    from controllers.fossen import FossenParams
+    from testbed.vessel_model import VesselParams
+
+    out = {}
+    for v in sc.vessels:
+        dp = VesselParams.load(v.model).replace(**v.design_params)
+        out[v.name] = FossenParams.from_mapping(dp.design_mapping())
+    return out
 
 
 def build_map(sc: Scenario, source: str = "scenario"):

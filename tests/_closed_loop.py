@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import sys
+import time
 from pathlib import Path
 from typing import Callable
 
@@ -72,7 +73,8 @@ class Run:
     eta: np.ndarray  # (K, 3) pose at t (before the input of step k)
     eta_d: np.ndarray  # (K, 3) reference row 0 at t
     u: np.ndarray  # (K, 4)
-    solve_time: np.ndarray  # (K,)
+    solve_time: np.ndarray  # (K,) Diagnostics.solve_time_s (wall clock, perf_counter)
+    cpu_time: np.ndarray  # (K,) CPU time of the compute call (thread_time; robust to load)
     failed: np.ndarray  # (K,) bool
     psi_unwrapped: np.ndarray  # (K,) continuous heading
 
@@ -92,12 +94,14 @@ def simulate(controller, params: FossenParams, path: Path_, steps: int,
     ts, N = controller.ts, controller.horizon
     x = np.asarray(x0, dtype=float).copy()
     controller.reset()
-    T, E, ED, U, ST, FL, PU = [], [], [], [], [], [], []
+    T, E, ED, U, ST, CT, FL, PU = [], [], [], [], [], [], [], []
     psi_cont = x[2]
     for k in range(steps):
         t = k * ts
         ref = reference(path, t, N, ts)
+        c0 = time.thread_time()
         out = controller.compute(Observation(t=t, eta=x[:3].copy(), nu=x[3:].copy()), ref)
+        CT.append(time.thread_time() - c0)
         T.append(t)
         E.append(x[:3].copy())
         ED.append(ref[0])
@@ -110,7 +114,7 @@ def simulate(controller, params: FossenParams, path: Path_, steps: int,
         x_new[2] = wrap_angle(x_new[2])
         x = x_new
     return Run(np.array(T), np.array(E), np.array(ED), np.array(U), np.array(ST),
-               np.array(FL), np.array(PU))
+               np.array(CT), np.array(FL), np.array(PU))
 
 
 def start_on(path: Path_, offset_east: float = 0.0) -> np.ndarray:
@@ -133,9 +137,10 @@ def _bench(which: str, steps: int) -> None:
         ctrls = [("pi", PIController(params, PISettings()))]
     for name, c in ctrls:
         run = simulate(c, params, circle, steps, start_on(circle, 1.0))
-        st = run.solve_time * 1e3
-        print(f"{name:16s} steps {steps}  median {np.median(st):.3f} ms  "
-              f"p99 {np.percentile(st, 99):.3f} ms  max {st.max():.3f} ms  "
+        st, ct = run.solve_time * 1e3, run.cpu_time * 1e3
+        print(f"{name:16s} steps {steps}  wall median {np.median(st):.3f} p99 "
+              f"{np.percentile(st, 99):.3f} max {st.max():.3f} ms | cpu median "
+              f"{np.median(ct):.3f} p99 {np.percentile(ct, 99):.3f} max {ct.max():.3f} ms | "
               f"failed {int(run.failed.sum())}  rmse(t>30s) {run.position_rmse(30.0):.4f} m")
 
 

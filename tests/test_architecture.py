@@ -8,7 +8,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 FORBIDDEN_IN_CONTROLLERS = ("mujoco", "dm_control", "testbed")
 ALLOWED_CONTROLLER_MODULES_IN_TESTBED = ("controllers.protocol", "controllers.registry",
-                                         "controllers.fossen", "controllers.comm", "controllers.bench",
+                                         "controllers.fossen", "controllers.comm", "controllers.bench", "controllers.navigation",
                                          "controllers.guidance.leader", "controllers.guidance.local_planner")
 
 

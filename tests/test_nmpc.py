@@ -63,7 +63,7 @@ def test_heading_step_short_way(nmpc):
     target = 3.0 + wrap_angle(-3.0 - 3.0)
     assert _within_bounds(run.u)
     assert run.psi_unwrapped.min() > 3.0 - 0.05  # never turned the other way (measured 3.000)
-    assert run.psi_unwrapped.max() < target + 0.5  # overshoot measured 0.024 rad
+    assert run.psi_unwrapped.max() < target + 0.5  # overshoot measured 0.023 rad
     assert abs(wrap_angle(run.eta[-1, 2] + 3.0)) < 1e-3
     assert np.abs(run.eta[:, :2]).max() < 0.05  # stays on the spot
 
@@ -73,7 +73,7 @@ def test_saturating_start_respects_bounds(nmpc):
     run = simulate(nmpc, PARAMS, straight_line, 160, np.array([0, 8, 1.5, 0, 0, 0]))
     assert _within_bounds(run.u)
     assert np.abs(run.u).max() > PARAMS.thrust_max - 1e-3  # the bound was active
-    assert run.position_rmse(60.0) < 0.01  # measured 0.0004 m
+    assert run.position_rmse(60.0) < 0.01  # measured 0.0004 m (6 of 160 solves fall back)
 
 
 def test_unwrap_heading_reference():

@@ -36,10 +36,23 @@ Formulation (all polygons use unit normals n_m = [cos th_m, sin th_m], th_m = 2 
   - a pair with no possible direction left makes the problem infeasible without calling
     the solver;
   - big-M per row is the tight M_m = d_safe - min_{D_i} n_m . (p - q) (> 0);
-  - variable bounds are the box around D_i.
+  - variable bounds are the box around D_i, intersected with the corridor
+    |p_i - p~_i|_inf <= ``max_deviation`` (widened per step when the vessel is far from the
+    reference), which shrinks the reach and prunes most wall points;
+  - lazy constraint generation (``lazy``): the MILP first holds only the pairs near the
+    reference / warm-start plans; pairs the plan violates (true Euclidean distance) are
+    added with their neighbourhood and the MILP re-solved, up to ``max_rounds`` (then the
+    full model). The accepted plan satisfies every pair in the Euclidean sense;
+  - obvious sides (``side_window``): where the warm-start plan that is valid for all pairs
+    clears a point through direction m*, only m* +- side_window stay free (a restriction,
+    so still safe; lifted again if it makes the MILP infeasible).
   Warm start: the shifted previous plan and the global reference rolled out under the speed
   limit are checked for feasibility in numpy; the best feasible one (with its binaries) is
-  passed to HiGHS (setSolution). A time limit returns the best feasible plan found.
+  passed to HiGHS (setSolution). A time limit (``time_limit``, total over the lazy rounds)
+  returns the best feasible plan found; if the time runs out in a round whose incumbent
+  violates a not-yet-added pair, the valid warm-start plan is returned (status names the
+  reason, fallback = "warm_start", failed = False). A fresh HiGHS instance is made per solve
+  (0.1 ms): HiGHS checks time_limit against an instance's cumulative clock.
 * Heading (12): psi_d(k+i) = atan2(dy, dx) of consecutive planned positions, i >= 1;
   when the step is shorter than ``heading_min_step`` the previous heading is held (seeded
   by the global reference heading psi~(k)); psi_d(k) = psi_d(k+1); the sequence is unwrapped.
@@ -55,8 +68,8 @@ report status, fallback name and failed = True.
 ``points_from_polyline`` / ``points_from_polygon`` turn canal walls and large objects into
 point masses at a spacing (default 1.0 m). With spacing s and safety distance d the
 clearance kept from the wall between two points is sqrt(d^2 - (s/2)^2); s <= d keeps at
-least 0.87 d. Polygons are represented by their boundary (the vessel cannot reach the interior
-without crossing it at a sample time if s <= 2 v_max ts... keep s <= d).
+least 0.87 d. Polygons are represented by their boundary points only; with s <= d the
+excluded discs overlap, so a plan cannot step through the boundary at a sample time.
 """
 
 from __future__ import annotations
