@@ -5,10 +5,16 @@ An agent holds only what it is given: its own observation, the messages it recei
 (``step(obs, messages, t)``), its route / formation settings and the static point masses.
 It never reads another agent's objects.
 
-Time grids. The guidance and the local planner run over ``plan_horizon`` steps of the
-controller's ts (default: the controller's horizon, at least ``min_plan_horizon`` so a
-horizon-1 controller such as PI still gets a useful local plan and shares useful
-predictions); the controller receives the first ``controller.horizon + 1`` rows.
+Time grids (all on the controller's ts). The local planner plans ``plan_horizon`` steps
+(default 10 = 5 s, the paper's NMPC horizon; None = the controller's horizon, at least
+``min_plan_horizon``). The guidance runs over the reference horizon
+H = max(plan_horizon, controller.horizon). The controller receives the first
+``controller.horizon + 1`` rows of the reference: the local plan for rows 0..Np and beyond
+it the global reference shifted by the plan's final offset,
+p(k+i) = p~(k+i) + (p(k+Np) - p~(k+Np)) for Np < i <= H (headings by eq. 12 from those
+positions). The continuation is collision-aware only as far as the planner sees (Np steps);
+the plan is re-made every step, so the controller's far end is corrected Np steps before it
+matters. With the local planner off, the reference is the global reference.
 
 Other vessels' predictions are re-sampled onto this agent's grid t + i ts from each message's
 stamp and dt (linear interpolation; before the first / after the last prediction the
@@ -16,8 +22,9 @@ message's first / last point is held, or extrapolated at constant velocity with
 ``others_extrapolation = "extrapolate"``). Messages older than ``max_message_age`` are ignored.
 
 Outgoing message: pose = the observed pose; predicted positions = the controller's
-``predicted_eta`` when it has one covering the plan horizon, otherwise the reference the agent
-tracked (the local plan, or the global reference when the local planner is off), spacing ts.
+``predicted_eta`` when it covers the reference horizon H, otherwise the reference the agent
+tracked (local plan + continuation, or the global reference when the local planner is off),
+H + 1 rows at spacing ts: the shared predictions cover the controller's horizon.
 """
 
 from __future__ import annotations
@@ -39,9 +46,11 @@ class AgentSettings:
     local_planner: bool = True
     """Run the MILP local planner (Table II "local planner on")."""
     min_plan_horizon: int = 10
-    """Minimum guidance / local-planner horizon in steps, in [1, 200]."""
-    plan_horizon: int | None = None
-    """Guidance / local-planner horizon in steps (None: max(controller.horizon, min_plan_horizon))."""
+    """Minimum local-planner horizon when plan_horizon is None, in [1, 200]."""
+    plan_horizon: int | None = 10
+    """Local-planner horizon Np in steps, in [1, 200] (default 10 = 5 s at ts 0.5 s; None:
+    max(controller.horizon, min_plan_horizon)). The MILP cost grows with Np; a longer
+    controller horizon is completed by the shifted global reference (module docstring)."""
     max_message_age: float = 5.0
     """Other vessels' messages older than this are ignored by the local planner, s (> 0)."""
     others_extrapolation: str = "extrapolate"
@@ -74,6 +83,21 @@ def resample_prediction(msg: Message, t: float, n: int, ts: float, extrapolate: 
     return out
 
 
+def continue_plan(plan_eta: np.ndarray, gref: np.ndarray, min_step: float = 0.02) -> np.ndarray:
+    """Local plan (Np+1, 3) completed to len(gref) rows by the global reference shifted by the
+    plan's final offset; headings of the continuation by eq. (12) (tiny steps hold)."""
+    from controllers.guidance.local_planner import headings_from_positions
+
+    Np = len(plan_eta) - 1
+    g = np.asarray(gref, dtype=float)
+    off = plan_eta[Np, :2] - g[Np, :2]
+    pos = np.vstack([plan_eta[:, :2], g[Np + 1:, :2] + off])
+    # rows Np.. of eq. (12): the first continuation heading is the step plan(Np) -> row Np+1;
+    # unwrapped near the plan's final heading
+    psi_c = headings_from_positions(pos[Np:], float(plan_eta[Np, 2]), min_step)[1:]
+    return np.column_stack([pos, np.concatenate([plan_eta[:, 2], psi_c])])
+
+
 class Agent:
     """One vessel's guidance, local planner and controller (see the module docstring)."""
 
@@ -93,10 +117,16 @@ class Agent:
 
     @property
     def plan_horizon(self) -> int:
+        """Local-planner horizon Np (steps)."""
         st = self.settings
         if st.plan_horizon is not None:
-            return max(st.plan_horizon, self.controller.horizon)
+            return int(st.plan_horizon)
         return max(self.controller.horizon, st.min_plan_horizon)
+
+    @property
+    def reference_horizon(self) -> int:
+        """Guidance / shared-prediction horizon H = max(Np, controller horizon) (steps)."""
+        return max(self.plan_horizon, int(self.controller.horizon))
 
     def reset(self) -> None:
         self._latest.clear()
@@ -108,7 +138,8 @@ class Agent:
     def step(self, obs: Observation, messages: list[Message], t: float) -> AgentOutput:
         st = self.settings
         ts = float(self.controller.ts)
-        N = self.plan_horizon
+        Np = self.plan_horizon
+        N = self.reference_horizon
         diags: dict[str, Diagnostics] = {}
         msgs = [m for m in messages if m.vessel_id != self.vessel_id]
         for m in msgs:
@@ -125,11 +156,14 @@ class Agent:
 
         ref = gref
         if self.local_planner is not None:
-            others = [resample_prediction(m, t, N, ts, st.others_extrapolation == "extrapolate")
-                      for m in self._latest.values() if t - m.stamp <= st.max_message_age]
+            others = [resample_prediction(m, t, Np, ts, st.others_extrapolation == "extrapolate")
+                      for m in sorted(self._latest.values(), key=lambda m: m.vessel_id)
+                      if t - m.stamp <= st.max_message_age]
             others = [o for o in others if np.all(np.isfinite(o))]
-            plan = self.local_planner.plan(eta, gref, ts, others, self.static_points)
+            plan = self.local_planner.plan(eta, gref[:Np + 1], ts, others, self.static_points)
             ref = plan.eta_d
+            if N > Np:
+                ref = continue_plan(plan.eta_d, gref, self.local_planner.settings.heading_min_step)
             diags["milp"] = plan.diagnostics
 
         nc = self.controller.horizon

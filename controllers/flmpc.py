@@ -59,6 +59,7 @@ import scipy.sparse as sp
 from controllers.allocation import AllocationSettings, PredictiveAllocator, wrench_box
 from controllers.fossen import FossenParams, wrap_angle
 from controllers.nmpc import check_float, check_int, check_vector, unwrap_heading_reference
+from controllers.protocol import ForcedFailure
 from controllers.protocol import ControlOutput, Diagnostics, Observation
 
 
@@ -232,11 +233,18 @@ class FLMPC:
             solve_time_s=time.perf_counter() - t0, iterations=iterations, status=status,
             fallback=fb, failed=True))
 
+    def inject_failure(self, active: bool) -> None:
+        """Fault injection (testbed): while active, every solve fails and the documented
+        fallback of this controller is used, exactly as for a real solver failure."""
+        self._forced_failure = bool(active)
+
     def compute(self, obs: Observation, reference: np.ndarray) -> ControlOutput:
         t0 = time.perf_counter()
         N, p = self.horizon, self.params
         iterations = 0
         try:
+            if getattr(self, "_forced_failure", False):
+                raise ForcedFailure("forced solver failure (fault injection)")
             ref = np.asarray(reference, dtype=float)
             if ref.shape != (N + 1, 3):
                 raise ValueError(f"reference shape {ref.shape}, expected {(N + 1, 3)}")

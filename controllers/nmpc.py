@@ -55,6 +55,7 @@ import time
 import numpy as np
 
 from controllers.fossen import FossenParams, casadi_rk4, rk4_step, wrap_angle
+from controllers.protocol import ForcedFailure
 from controllers.protocol import ControlOutput, Diagnostics, Observation
 
 _SOLVERS = ("fatrop", "ipopt", "sqpmethod_qrqp", "sqpmethod_osqp")
@@ -88,6 +89,7 @@ def check_float(owner: str, name: str, value, lo: float, lo_open: bool = True,
     if not ok:
         rng = (f"> {lo}" if lo_open else f">= {lo}") + ("" if hi is None else f" and <= {hi}")
         raise ValueError(f"{owner}.{name} = {value!r}: must be a finite number {rng}")
+
 
 
 @dataclasses.dataclass(frozen=True)
@@ -255,11 +257,18 @@ class NMPC:
         return ControlOutput(u=u, diagnostics=diag, predicted_eta=None)
 
     # --- Controller protocol ---------------------------------------------------------------
+    def inject_failure(self, active: bool) -> None:
+        """Fault injection (testbed): while active, every solve fails and the documented
+        fallback of this controller is used, exactly as for a real solver failure."""
+        self._forced_failure = bool(active)
+
     def compute(self, obs: Observation, reference: np.ndarray) -> ControlOutput:
         t0 = time.perf_counter()
         N = self.horizon
         iterations = 0
         try:
+            if getattr(self, "_forced_failure", False):
+                raise ForcedFailure("forced solver failure (fault injection)")
             ref = np.asarray(reference, dtype=float)
             if ref.shape != (N + 1, 3):
                 raise ValueError(f"reference shape {ref.shape}, expected {(N + 1, 3)}")

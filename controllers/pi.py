@@ -44,6 +44,7 @@ import numpy as np
 from controllers.allocation import AllocationSettings, PredictiveAllocator, wrench_box
 from controllers.fossen import FossenParams, wrap_angle
 from controllers.nmpc import check_float, check_vector
+from controllers.protocol import ForcedFailure
 from controllers.protocol import ControlOutput, Diagnostics, Observation
 
 
@@ -113,10 +114,17 @@ class PIController:
         self._u_prev = np.zeros(4)
         self.allocator.reset()
 
+    def inject_failure(self, active: bool) -> None:
+        """Fault injection (testbed): while active, every solve fails and the documented
+        fallback of this controller is used, exactly as for a real solver failure."""
+        self._forced_failure = bool(active)
+
     def compute(self, obs: Observation, reference: np.ndarray) -> ControlOutput:
         t0 = time.perf_counter()
         p, s = self.params, self.settings
         try:
+            if getattr(self, "_forced_failure", False):
+                raise ForcedFailure("forced solver failure (fault injection)")
             ref = np.asarray(reference, dtype=float)
             if ref.ndim != 2 or ref.shape[0] < 1 or ref.shape[1] != 3:
                 raise ValueError(f"reference shape {ref.shape}, expected (N + 1, 3)")

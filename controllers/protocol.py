@@ -83,6 +83,11 @@ class AgentOutput:
     """Per component: e.g. {"milp": ..., "nmpc": ...}."""
 
 
+class ForcedFailure(RuntimeError):
+    """Raised inside a controller's compute() while the testbed injects a solver failure
+    (``inject_failure(True)``); the controller handles it like any solver failure."""
+
+
 @runtime_checkable
 class Controller(Protocol):
     """Low-level controller: tracks a reference trajectory eta_d(k+i), i = 0..N."""
@@ -96,6 +101,10 @@ class Controller(Protocol):
     def reset(self) -> None: ...
 
     def compute(self, obs: Observation, reference: np.ndarray) -> ControlOutput: ...
+
+    # Optional: ``inject_failure(active: bool)``: while active, every solve fails and the
+    # controller's documented fallback is used (fault scenarios). The runner calls it when
+    # the controller has it.
 
 
 @runtime_checkable

@@ -71,6 +71,11 @@ def bench_plant(json_file: Optional[Path] = typer.Option(None, "--json", help="W
     for n, r in res["vessels"].items():
         typer.echo(f"{n:>3} vessel(s): bare {r['bare_steps_per_s']:9.0f} steps/s   "
                    f"plant {r['plant_steps_per_s']:9.0f} steps/s   ratio {r['ratio']:.3f}")
+    res["field"] = bp.run_field(rounds=max(3, rounds // 2))
+    for n, r in res["field"].items():
+        typer.echo(f"{n:>3} vessel(s), runner loop: nominal {r['nominal_steps_per_s']:9.0f} steps/s   "
+                   f"field preset {r['field_steps_per_s']:9.0f} steps/s   cost {r['cost_ratio']:.2f}x "
+                   f"(+ EKF {r['ekf_ms_per_vessel_second']:.1f} ms per vessel-second)")
     typer.echo(f"machine: {res['machine'].get('cpu', res['machine']['processor'])}, "
                f"{res['machine']['cpus']} cpus")
     if json_file:
@@ -148,11 +153,12 @@ def run(scenario: str = typer.Argument(..., help="Registry name (testbed list) o
                f"(x{k['real_time_factor']:.1f} real time); min separation {k['min_separation']:.2f} m; "
                f"contacts vessel {k['vessel_contacts']} wall {k['wall_contacts']} obstacle {k['obstacle_contacts']}")
     if video:
+        from testbed.render import RenderError, render_run
+
         try:
-            from testbed.render import render_run
-        except ImportError:
-            _fail("video rendering is not available in this build (testbed.render missing)", 1)
-        render_run(out_dir / "run.mcap", out_dir / "video.mp4")
+            render_run(out_dir / "run.mcap", out_dir / "video.mp4")
+        except RenderError as exc:
+            _fail(str(exc), 1)
     typer.echo(f"wrote {out_dir}")
     raise typer.Exit(res.exit_code)
 
@@ -193,6 +199,45 @@ def reproduce(out: Path = typer.Option(Path("out/reproduce"), "--out", help="Out
     tests = only.split(",") if only else None
     report = run_all(out, tests, duration)
     typer.echo(f"wrote {report}")
+
+
+@app.command()
+def render(mcap: Path = typer.Argument(..., help="A run.mcap written by testbed run."),
+           out: Path = typer.Option(Path("video.mp4"), "--out", help="Output MP4 (H.264)."),
+           camera: str = typer.Option("overview", "--camera", help="overview | top | chase:VESSEL"),
+           size: str = typer.Option("1280x720", "--size", help="WIDTHxHEIGHT in pixels"),
+           fps: int = typer.Option(30, "--fps", help="Frames per second of the video"),
+           speed: float = typer.Option(4.0, "--speed", help="Simulated seconds per video second")) -> None:
+    """Render a logged run offscreen (MuJoCo, EGL or OSMesa) from its states, without physics."""
+    from testbed.render import RenderError, render_run
+
+    if not mcap.is_file():
+        _fail(f"{mcap}: no such file")
+    try:
+        w, h = (int(v) for v in size.lower().split("x"))
+    except ValueError:
+        _fail(f"--size {size!r}: expected WIDTHxHEIGHT, e.g. 1280x720")
+    if fps <= 0 or speed <= 0 or w <= 0 or h <= 0:
+        _fail("--fps, --speed and --size must be positive")
+    try:
+        info = render_run(mcap, out, camera=camera, size=(w, h), fps=fps, speed=speed)
+    except ValueError as exc:
+        _fail(str(exc))
+    except RenderError as exc:
+        _fail(str(exc), 1)
+    typer.echo(f"wrote {out} ({info.get('frames', '?')} frames)")
+
+
+@bench_app.command("render")
+def bench_render(mcap: Optional[Path] = typer.Argument(None, help="Run to render (default: a short S1 run)."),
+                 json_file: Optional[Path] = typer.Option(None, "--json", help="Write the figures here.")) -> None:
+    """Rendering frames/s at 640x480 and 1280x720 (render only, and render + encode)."""
+    from testbed.render import bench_render as br
+
+    res = br(mcap)
+    typer.echo(json.dumps(res, indent=2, default=str))
+    if json_file:
+        _write_json_atomic(res, json_file)
 
 
 @app.command()

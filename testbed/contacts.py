@@ -56,6 +56,11 @@ class ContactMonitor:
         self.new_events: list[ContactEvent] = []
         """Events that started in the last update (for logging)."""
 
+    @property
+    def active(self) -> bool:
+        """True while a contact event is open (it must be closed by the next update)."""
+        return bool(self._open)
+
     def update(self, d: mujoco.MjData, dt: float) -> None:
         seen: dict[tuple[str, str], tuple[float, float, str]] = {}
         for i in range(d.ncon):
@@ -82,7 +87,6 @@ class ContactMonitor:
             f0, p0, _ = seen.get(key, (0.0, 0.0, kind))
             seen[key] = (f0 + fn, max(p0, pen), kind)
         t = float(d.time)
-        self.new_events = []
         for key, (fn, pen, kind) in seen.items():
             ev = self._open.get(key)
             if ev is None:
@@ -96,6 +100,9 @@ class ContactMonitor:
             ev.max_penetration = max(ev.max_penetration, pen)
         for key in [k for k in self._open if k not in seen]:
             self._open.pop(key).open = False
+
+    def clear_new(self) -> None:
+        self.new_events = []
 
     def counts(self) -> dict[str, int]:
         out = {"wall": 0, "obstacle": 0, "vessel": 0}

@@ -11,9 +11,10 @@ All noise sources get their own child of the run's one ``numpy.random.Generator`
 (``Generator.spawn``), in a fixed order, so a scenario and a seed give one result.
 
 Update periods (documented per component in testbed/disturbances): wrenches and currents
-are re-evaluated every ``disturbance_period`` (default 0.05 s) and held in between; in
+are re-evaluated every ``disturbance_period`` (default 0.1 s; 0.05 s with waves) and held in between; in
 world coordinates, so a hull turning within a period keeps the force direction of the
-period's start. Sensors are sampled every ``sensor_period`` (0.02 s, the gyro's 50 Hz).
+period's start. Sensors are sampled every ``sensor_period`` (0.1 s: GNSS, compass and,
+in the field preset, the gyro at 10 Hz; the EKF runs at that rate, 20x the control rate).
 """
 
 from __future__ import annotations
@@ -56,8 +57,8 @@ class Environment:
     sensors: dict = dataclasses.field(default_factory=dict)     # vessel -> SensorSuite
     filters: dict = dataclasses.field(default_factory=dict)     # vessel -> EKF
     channel: Any = None
-    disturbance_period: float = 0.05
-    sensor_period: float = 0.02
+    disturbance_period: float = 0.1
+    sensor_period: float = 0.1
     solver_faults: list = dataclasses.field(default_factory=list)  # [(t0, t1, vessel)]
     gnss_dropouts: list = dataclasses.field(default_factory=list)  # [(t0, t1)] for the log
     _next_dist: float = 0.0
@@ -77,8 +78,20 @@ class Environment:
                 self._pending[n] = []
         self.physics_step(plant, force=True)
 
+    @property
+    def next_due(self) -> float:
+        """Simulated time of the next thing to do; the runner skips physics_step before it."""
+        due = math.inf
+        if self._fault_idx < len(self.faults):
+            due = self.faults[self._fault_idx][0]
+        if self.any_disturbance:
+            due = min(due, self._next_dist)
+        if self.sensors:
+            due = min(due, self._next_sens)
+        return due
+
     def physics_step(self, plant, events=None, force: bool = False) -> None:
-        """Called before every physics step (and once at the start)."""
+        """Called before a physics step when ``next_due`` has come (and once at the start)."""
         t = plant.time
         while self._fault_idx < len(self.faults) and self.faults[self._fault_idx][0] <= t + 1e-9:
             tf, v, k, kind, gain = self.faults[self._fault_idx]
@@ -133,7 +146,7 @@ FIELD_PRESET: dict[str, Any] = {
     "current": {"kind": "uniform", "speed": 0.05, "direction": 0.5},   # m/s, rad (toward)
     "wind": {"mean_speed": 4.0},                                      # m/s, SW, gusts on
     "thrusters": {},                                                   # ThrusterSettings defaults
-    "sensors": {"gnss": "rtk"},
+    "sensors": {"gnss": "rtk", "gyro": {"rate_hz": 10.0}},
 }
 
 
@@ -177,6 +190,7 @@ def build_environment(sc, cmap, rng: np.random.Generator, design_params: dict) -
         w = dict(eff["waves"])
         wakes = tuple(_make(WakeEvent, x, f"plant.waves.wakes.{i}") for i, x in enumerate(w.pop("wakes", [])))
         env.waves = Waves(_make(WaveSettings, w, "plant.waves", wakes=wakes), r_waves)
+        env.disturbance_period = min(env.disturbance_period, 0.05)   # ~1 Hz waves
     if "bank" in eff:
         env.bank = BankEffect.from_map(_make(BankSettings, eff["bank"], "plant.bank"), cmap)
     thr = _make(ThrusterSettings, eff["thrusters"], "plant.thrusters") if "thrusters" in eff else None

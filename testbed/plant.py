@@ -39,8 +39,10 @@ class PlantOptions:
             raise ValueError(f"PlantOptions.timestep = {self.timestep!r}: must be > 0 s")
 
 
-_DIVERGENCE_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
-                        mujoco.mjtWarning.mjWARN_BADQACC)
+_BADQPOS = int(mujoco.mjtWarning.mjWARN_BADQPOS)
+_BADQVEL = int(mujoco.mjtWarning.mjWARN_BADQVEL)
+_BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
+_DIVERGENCE_WARNINGS = (_BADQPOS, _BADQVEL, _BADQACC)
 
 
 class PlantDiverged(RuntimeError):
@@ -70,6 +72,8 @@ class Plant:
             self._vadr.append(np.array([m.jnt_dofadr[j] for j in jids]))
             self._act.append(np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{n}/u{k}")
                                        for k in (1, 2, 3, 4)]))
+        self._qadr_t = [tuple(int(k) for k in a) for a in self._qadr]
+        self._vadr_t = [tuple(int(k) for k in a) for a in self._vadr]
         self._hydro = self._hydro_context() if options.hydrodynamics else []
         self.reset()
         self.contacts = ContactMonitor(self.model, self.vessel_names)
@@ -155,9 +159,15 @@ class Plant:
     def vessel_state(self, name: str) -> tuple[np.ndarray, np.ndarray]:
         """(eta, nu) of a vessel in NED; psi unwrapped (continuous over the run)."""
         i = self._index[name]
-        q = self.data.qpos[self._qadr[i]].copy()
-        qd = self.data.qvel[self._vadr[i]].copy()
-        return frames.world_to_ned_pose(q), frames.world_rates_to_body_ned(q, qd)
+        qa, va = self._qadr_t[i], self._vadr_t[i]
+        qpos, qvel = self.data.qpos, self.data.qvel
+        X, Y, th = qpos[qa[0]], qpos[qa[1]], qpos[qa[2]]
+        xd, yd, td = qvel[va[0]], qvel[va[1]], qvel[va[2]]
+        c, s = math.cos(th), math.sin(th)
+        # the conversion of testbed/frames.py (world_to_ned_pose, world_rates_to_body_ned),
+        # written out for speed; tests/test_plant_model.py checks they agree
+        return (np.array([X, -Y, -th]),
+                np.array([c * xd + s * yd, s * xd - c * yd, -td]))
 
     def states(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         return {n: self.vessel_state(n) for n in self.vessel_names}
@@ -213,17 +223,24 @@ class Plant:
 
     # --- stepping ----------------------------------------------------------------------
     def step(self, n: int = 1) -> None:
-        """Advance n physics steps; raises PlantDiverged on a non-finite state."""
+        """Advance n physics steps; raises PlantDiverged when the state became non-finite.
+
+        MuJoCo checks qpos/qvel/qacc itself every step and resets the data with a warning
+        on a bad value; we turn those warnings into PlantDiverged. Contacts are read every
+        step in which there are any."""
         m, d = self.model, self.data
+        mon = self.contacts
+        dt = m.opt.timestep
+        step = mujoco.mj_step
         for _ in range(n):
-            mujoco.mj_step(m, d)
-            self.contacts.update(d, m.opt.timestep)
-        if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
-            raise PlantDiverged(f"non-finite plant state at t = {d.time:.3f} s")
-        for w in _DIVERGENCE_WARNINGS:
-            if d.warning[w].number > 0:
-                raise PlantDiverged(f"MuJoCo warning {mujoco.mjtWarning(w).name} at t = {d.time:.3f} s "
-                                    "(MuJoCo reset the state): the plant diverged")
+            step(m, d)
+            if d.ncon or mon.active:
+                mon.update(d, dt)
+        w = d.warning
+        if w[_BADQPOS].number or w[_BADQVEL].number or w[_BADQACC].number:
+            which = [mujoco.mjtWarning(k).name for k in _DIVERGENCE_WARNINGS if w[k].number]
+            raise PlantDiverged(f"MuJoCo warning {', '.join(which)} at t = {d.time:.3f} s "
+                                "(MuJoCo reset the state): the plant diverged")
 
     def advance(self, duration: float) -> None:
         """Advance by ``duration`` s exactly: whole steps, then one shorter step if needed."""

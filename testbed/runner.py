@@ -277,11 +277,14 @@ def run_scenario(sc: Scenario, scenario_yaml: str, out_dir: Path | None, *, prog
                         if steps <= j:
                             plant.set_thrust(n, u)
                             pending.pop(n)
-                    env.physics_step(plant, event)
+                    if plant.time >= env.next_due - 1e-9:
+                        env.physics_step(plant, event)
                     plant.step(1)
-                    for ev in plant.contacts.new_events:
-                        event(plant.time, "error" if ev.kind == "vessel" else "warning", f"contact_{ev.kind}",
-                              f"{ev.body_a} touched {ev.body_b}")
+                    if plant.contacts.new_events:
+                        for ev in plant.contacts.new_events:
+                            event(plant.time, "error" if ev.kind == "vessel" else "warning", f"contact_{ev.kind}",
+                                  f"{ev.body_a} touched {ev.body_b}")
+                        plant.contacts.clear_new()
                     if (k * n_sub + j + 1) % log_every == 0:
                         record_states(plant.time)
             except PlantDiverged as exc:

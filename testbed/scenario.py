@@ -185,7 +185,8 @@ class PlantSpec(_Strict):
                                                "loss_bad, max_rate Hz) + sender_outages {vessel: [[t0, t1]]}; false = ideal")
     thruster_faults: list[ThrusterFaultSpec] = Field(default_factory=list, description="Scheduled thruster faults")
     solver_faults: list[SolverFaultSpec] = Field(default_factory=list, description="Forced controller failures")
-    disturbance_period: float = Field(0.05, gt=0, description="Update period of wrenches and currents, s")
+    disturbance_period: float = Field(0.1, gt=0, description="Update period of wrenches and currents, s "
+                                                            "(waves use at most 0.05 s)")
 
     @field_validator("current", "wind", "waves", "bank", "thrusters", "sensors", "comm")
     @classmethod

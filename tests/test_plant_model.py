@@ -175,3 +175,18 @@ def test_diverging_state_is_reported(vessel_params):
     pl.data.qvel[0] = np.nan
     with pytest.raises(PlantDiverged):
         pl.step()
+
+
+def test_vessel_state_fast_path_equals_frames(vessel_params):
+    pl = Plant([("a", vessel_params)])
+    rng = np.random.default_rng(9)
+    for _ in range(20):
+        eta, nu = rng.normal(size=3) * 5, rng.normal(size=3)
+        pl.set_state("a", eta, nu)
+        q = pl.data.qpos[:3].copy()
+        qd = pl.data.qvel[:3].copy()
+        e2, n2 = pl.vessel_state("a")
+        np.testing.assert_allclose(e2, frames.world_to_ned_pose(q), atol=1e-12)
+        np.testing.assert_allclose(n2, frames.world_rates_to_body_ned(q, qd), atol=1e-12)
+        np.testing.assert_allclose(e2, eta, atol=1e-12)
+        np.testing.assert_allclose(n2, nu, atol=1e-12)

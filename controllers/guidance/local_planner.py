@@ -85,8 +85,51 @@ from controllers.protocol import Diagnostics
 
 try:  # highspy is a hard dependency of the project; import lazily-safe anyway
     import highspy
+    from highspy import _core as _highs_core
 except Exception:  # pragma: no cover
     highspy = None
+    _highs_core = None
+
+_BANNER_DONE = False
+
+
+def _new_highs():
+    """A bare HiGHS instance (the core class: no Python callback objects, ~0.05 ms).
+
+    HiGHS prints its banner ("Running HiGHS ... Copyright") to the C-level stdout when the
+    first instance of the process is constructed, before any option can be set; that first
+    construction runs with file descriptor 1 redirected to /dev/null."""
+    global _BANNER_DONE
+    cls = getattr(_highs_core, "_Highs", None) or highspy.Highs
+    if _BANNER_DONE:
+        return cls()
+    import os
+    import sys
+
+    try:
+        sys.stdout.flush()
+    except Exception:  # pragma: no cover
+        pass
+    saved = None
+    try:
+        saved = os.dup(1)
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, 1)
+        os.close(devnull)
+    except OSError:  # pragma: no cover - no usable fd 1
+        saved = None
+    try:
+        h = cls()
+    finally:
+        if saved is not None:
+            os.dup2(saved, 1)
+            os.close(saved)
+        _BANNER_DONE = True
+    return h
+
+
+wallclock_hits = 0
+"""Process-wide count of plans that reached the wall-clock safety net ``time_limit``."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -109,8 +152,29 @@ class LocalPlannerSettings:
     """Sides of the speed polygon inscribed in the v_max circle, in [4, 64]."""
     speed_lower_sides: int = 8
     """Directions of the v_min disjunction, in [4, 32] (used only when v_min > 0)."""
-    time_limit: float = 0.05
-    """HiGHS time limit, s (> 0); the best feasible plan found is returned."""
+    margin: float = 0.3
+    """Planning margin, m (>= 0): the MILP keeps d_safe + margin from points and vessels, so
+    the real vessels (which do not track their plans exactly) keep d_safe; the KPIs check d_safe."""
+    v_recover: float = 0.5
+    """Recovery, m/s (>= 0): when the measured position is already closer than d_safe + margin
+    to a point or vessel (distance d_now), step i of that pair only needs
+    min(d_safe + margin, d_now + i v_recover ts), so the plan moves away instead of being
+    infeasible."""
+    max_nodes: int = 300
+    """Deterministic work limit: HiGHS mip_max_nodes per MILP solve (per lazy round), in
+    [1, 10^6]. When it binds the best incumbent is used (status "work_limit")."""
+    max_improving_sols: int = 0
+    """Deterministic work limit: HiGHS mip_max_improving_sols per solve (0 = no limit)."""
+    time_limit: float = 1.0
+    """Wall-clock safety net per plan, s (> 0); a normal run never reaches it (the work limits
+    bind first). Reaching it makes the result machine dependent; counted in
+    ``LocalPlanner.wallclock_hits`` and status "wallclock limit ..."."""
+    escalate_after: int = 2
+    """Consecutive plans without a MILP solution after which the fallback escalates to a plan
+    that makes progress (the MILP with the other vessels only, then the clipped global
+    reference), in [1, 1000]."""
+    recover_deviation: float = 8.0
+    """Corridor half-width (m, > 0) of the relaxed re-solve made when the MILP fails."""
     mip_rel_gap: float = 0.02
     """Relative MIP gap at which HiGHS stops, in [0, 1)."""
     mip_abs_gap: float = 0.05
@@ -153,6 +217,12 @@ class LocalPlannerSettings:
         coerce_int(self, "speed_sides", 4, 64)
         coerce_int(self, "speed_lower_sides", 4, 32)
         coerce_float(self, "time_limit", 0.0, None, lo_open=True)
+        coerce_float(self, "margin", 0.0)
+        coerce_float(self, "v_recover", 0.0)
+        coerce_int(self, "max_nodes", 1, 1_000_000)
+        coerce_int(self, "max_improving_sols", 0, 1_000_000)
+        coerce_int(self, "escalate_after", 1, 1000)
+        coerce_float(self, "recover_deviation", 0.0, None, lo_open=True)
         coerce_float(self, "mip_rel_gap", 0.0, 1.0, hi_open=True)
         coerce_float(self, "mip_abs_gap", 0.0)
         if not isinstance(self.warm_start, (bool, np.bool_)):
@@ -261,19 +331,28 @@ class LocalPlanner:
         self.extra_options: dict = {}
         """Extra HiGHS options (name -> value), applied when the solver is created."""
         self.last_timing: dict = {}
+        self._streak = 0
+        """Consecutive plans without a MILP solution (drives the escalation)."""
+        self.counters: dict = {}
+        """Counts per outcome (status / fallback name) since construction."""
 
     def reset(self) -> None:
         self._prev = None
+        self._streak = 0
 
     def _highs(self):
         if self._h is None:
             st = self.settings
-            h = highspy.Highs()
+            h = _new_highs()
             h.setOptionValue("output_flag", False)
             h.setOptionValue("log_to_console", False)
             h.setOptionValue("threads", st.threads)
+            h.setOptionValue("random_seed", 0)
             h.setOptionValue("mip_rel_gap", st.mip_rel_gap)
             h.setOptionValue("mip_abs_gap", st.mip_abs_gap)
+            h.setOptionValue("mip_max_nodes", st.max_nodes)
+            if st.max_improving_sols > 0:
+                h.setOptionValue("mip_max_improving_sols", st.max_improving_sols)
             for k, v in self.extra_options.items():
                 h.setOptionValue(k, v)
             self._h = h
@@ -299,19 +378,50 @@ class LocalPlanner:
         if N < 1:
             pos = p0[None, :].copy()
             return self._finish(pos, psi_seed, Diagnostics(status="empty_horizon"), t0, 0, 0)
+        finite = bool(np.all(np.isfinite(ref)) and np.all(np.isfinite(p0)))
+        self._t_plan = t0
         try:
-            if not (np.all(np.isfinite(ref)) and np.all(np.isfinite(p0))):
+            if not finite:
                 raise ValueError("non-finite measured position or global reference")
             pos, diag, nb, npairs = self._solve(p0, ref[:, :2], ts, others, static_points)
         except Exception as exc:  # never raise to the caller
             pos, diag, nb, npairs = None, Diagnostics(status=f"error: {exc!r}", failed=True), 0, 0
+        if pos is None and finite and not diag.status.startswith("wallclock"):
+            # recovery 1: keep at least the current clearance, wider corridor (no growth)
+            try:
+                pos2, diag2, nb2, np2 = self._solve(p0, ref[:, :2], ts, others, static_points, mode="relaxed")
+            except Exception:  # pragma: no cover
+                pos2 = None
+            if pos2 is not None:
+                pos, nb, npairs = pos2, nb2, np2
+                diag = Diagnostics(status=f"relaxed ({diag.status})", iterations=diag2.iterations,
+                                   fallback="relaxed")
         if pos is None:
+            self._streak += 1
             if not np.all(np.isfinite(ref)):
                 ref = np.tile(np.r_[p0, psi_seed if math.isfinite(psi_seed) else 0.0], (N + 1, 1))
                 psi_seed = float(ref[0, 2])
-            pos, name = self._fallback(p0, ref[:, :2], ts, others, static_points)
+            name = None
+            if finite and self._streak > self.settings.escalate_after:
+                # escalation: the fallback has been taken several times in a row; make progress
+                # with the other vessels' separation only (static points are ignored)
+                try:
+                    pos3, diag3, _, _ = self._solve(p0, ref[:, :2], ts, others, None, mode="relaxed")
+                except Exception:  # pragma: no cover
+                    pos3 = None
+                if pos3 is not None:
+                    pos, name = pos3, "vessels_only"
+                else:
+                    pos, name = self._clipped_rollout(p0, ref[:, :2], ts, self.settings.v_max * ts), \
+                        "global_clipped"
+            if pos is None:
+                pos, name = self._fallback(p0, ref[:, :2], ts, others, static_points)
             diag.fallback = name
             diag.failed = True
+        else:
+            self._streak = 0
+        key = diag.fallback or diag.status
+        self.counters[key] = self.counters.get(key, 0) + 1
         return self._finish(pos, psi_seed, diag, t0, nb, npairs)
 
     # --- internals ------------------------------------------------------------------------------
@@ -334,7 +444,7 @@ class LocalPlanner:
         st = self.settings
         if static_points is not None and len(static_points):
             P = np.asarray(static_points, dtype=float).reshape(-1, 2)
-            if np.linalg.norm(pos[1:, None, :] - P[None], axis=2).min() < st.d_safe_obstacle:
+            if np.linalg.norm(pos[1:, None, :] - P[None], axis=2).min() < st.d_safe_obstacle - 1e-9:
                 return True
         for o in others:
             o = np.asarray(o, dtype=float).reshape(-1, 2)
@@ -362,38 +472,55 @@ class LocalPlanner:
             return self._clipped_rollout(p0, ref, ts, st.v_max * ts), "global_clipped"
         return np.tile(p0, (N + 1, 1)), "hold"
 
-    def _boxes(self, p0, ref, ts):
+    def _boxes(self, p0, ref, ts, mode="normal"):
         """Reach of p_i: disc(p0, R_i) intersected with the corridor box around p~_i."""
         st = self.settings
         N = len(ref) - 1
         R = st.v_max * ts * np.arange(N + 1)
         gap = np.max(np.abs(ref - p0), axis=1) - R
-        dev = st.max_deviation + np.maximum(gap, 0.0)
+        wide = st.max_deviation if mode == "normal" else max(st.max_deviation, st.recover_deviation)
+        dev = wide + np.maximum(gap, 0.0)
         lo = np.maximum(p0 - R[:, None], ref - dev[:, None])
         hi = np.minimum(p0 + R[:, None], ref + dev[:, None])
         lo[0] = hi[0] = p0
         return R, lo, hi
 
-    def _pairs(self, p0, R, lo, hi, others, static_points):
-        """Candidate separation pairs (i, q, d) before the direction pruning."""
+    def _pairs(self, p0, R, lo, hi, others, static_points, ts=0.5, mode="normal"):
+        """Candidate separation pairs (i, q, d) before the direction pruning.
+
+        d per pair: d_safe + margin, lowered for recovery when the measured position is
+        already closer (d_now): "normal" min(d, d_now + i v_recover ts); "relaxed"
+        min(d, d_now - 0.02) (keep the current clearance)."""
         st = self.settings
         N = len(R) - 1
-        items_i, items_q, items_d = [], [], []
+        items_i, items_q, items_d, items_now = [], [], [], []
+        step = np.arange(1, N + 1)
         if static_points is not None and len(static_points):
             P = np.asarray(static_points, dtype=float).reshape(-1, 2)
-            ii = np.repeat(np.arange(1, N + 1), len(P))
+            ii = np.repeat(step, len(P))
             qq = np.tile(P, (N, 1))
-            items_i.append(ii); items_q.append(qq); items_d.append(np.full(len(ii), st.d_safe_obstacle))
+            items_i.append(ii); items_q.append(qq)
+            items_d.append(np.full(len(ii), st.d_safe_obstacle + st.margin))
+            items_now.append(np.tile(np.linalg.norm(P - p0, axis=1), N))
         for o in others:
             o = np.asarray(o, dtype=float).reshape(-1, 2)
             if len(o) == 0:
                 continue
-            idx = np.minimum(np.arange(1, N + 1), len(o) - 1)
-            items_i.append(np.arange(1, N + 1)); items_q.append(o[idx])
-            items_d.append(np.full(N, st.d_safe_vessel))
+            idx = np.minimum(step, len(o) - 1)
+            items_i.append(step); items_q.append(o[idx])
+            items_d.append(np.full(N, st.d_safe_vessel + st.margin))
+            items_now.append(np.full(N, float(np.linalg.norm(o[0] - p0))))
         if not items_i:
             return np.zeros(0, int), np.zeros((0, 2)), np.zeros(0)
         ii = np.concatenate(items_i); qq = np.vstack(items_q); dd = np.concatenate(items_d)
+        dnow = np.concatenate(items_now)
+        close = dnow < dd
+        if close.any():
+            base = np.maximum(dnow[close] - 0.02, 0.05)
+            if mode == "normal":
+                dd[close] = np.minimum(dd[close], base + ii[close] * st.v_recover * ts)
+            else:
+                dd[close] = np.minimum(dd[close], base)
         # radial prune: farther than d/cos(pi/K) from the reach -> some direction always holds
         lim = dd / math.cos(math.pi / st.separation_sides) + 1e-9
         dist_disc = np.linalg.norm(p0 - qq, axis=1) - R[ii]
@@ -401,12 +528,13 @@ class LocalPlanner:
         keep = (dist_disc < lim) & (dist_box < lim)
         return ii[keep], qq[keep], dd[keep]
 
-    def _solve(self, p0, ref, ts, others, static_points):
+    def _solve(self, p0, ref, ts, others, static_points, mode="normal"):
+        global wallclock_hits
         st = self.settings
-        t_start = time.perf_counter()
+        t_start = getattr(self, "_t_plan", None) or time.perf_counter()
         N = len(ref) - 1
-        R, blo, bhi = self._boxes(p0, ref, ts)
-        ii, qq, dd = self._pairs(p0, R, blo, bhi, others, static_points)
+        R, blo, bhi = self._boxes(p0, ref, ts, mode)
+        ii, qq, dd = self._pairs(p0, R, blo, bhi, others, static_points, ts, mode)
         S = _dirs(st.separation_sides)
         # per pair and direction: range of n . (p - q) over the reach of p_i
         nq = qq @ S.T
@@ -481,8 +609,9 @@ class LocalPlanner:
         while True:
             rounds += 1
             left = st.time_limit - (time.perf_counter() - t_start)
-            if left <= 1e-3:
-                return give_up("time limit reached (no valid incumbent)", iters_total, 0)
+            if left <= 1e-3:   # the wall-clock safety net (machine dependent; never in S1-S6)
+                wallclock_hits += 1
+                return give_up("wallclock limit reached", iters_total, 0)
             idx = np.nonzero(active)[0]
             pos, status_s, iters, nb = self._solve_subset(p0, ref, ts, R, blo, bhi, pairs, idx, cands, left)
             iters_total += iters
@@ -493,6 +622,9 @@ class LocalPlanner:
                     continue
                 if status_s == "infeasible":
                     return None, Diagnostics(status=status_s, iterations=iters_total, failed=True), nb, n_pairs
+                if status_s == "wallclock":
+                    wallclock_hits += 1
+                    return give_up("wallclock limit reached", iters_total, nb)
                 return give_up(status_s, iters_total, nb)
             if n_pairs == 0:
                 break
@@ -500,13 +632,17 @@ class LocalPlanner:
             viol = (dist < dd - 1e-6) & ~active
             if not viol.any():
                 break
-            if status_s == "time_limit":
-                return give_up("time limit reached (plan violates lazy pairs)", iters_total, nb)
+            if status_s == "wallclock":
+                wallclock_hits += 1
+                return give_up("wallclock limit reached (plan violates lazy pairs)", iters_total, nb)
             if rounds >= st.max_rounds:
                 active[:] = True  # last round: the full model
             else:
                 active |= viol | (dist < near_lim)
         self.last_timing["rounds"] = rounds
+        if status_s == "wallclock":
+            wallclock_hits += 1
+            status_s = "wallclock limit reached (best incumbent)"
         return pos, Diagnostics(status=status_s, iterations=iters_total), nb, n_pairs
 
     def _candidates(self, p0, ref, ts):
@@ -628,12 +764,15 @@ class LocalPlanner:
         info = h.getInfo()
         iters = int(max(info.simplex_iteration_count, 0))
         feasible = info.primal_solution_status == 2
-        if ms == highspy.HighsModelStatus.kOptimal and feasible:
+        MS = highspy.HighsModelStatus
+        if ms == MS.kTimeLimit:
+            status_s = "wallclock"       # the safety net; the caller counts it
+            if not feasible:
+                return None, status_s, iters, nb
+        elif ms == MS.kOptimal and feasible:
             status_s = "optimal"
-        elif feasible and ms in (highspy.HighsModelStatus.kTimeLimit, highspy.HighsModelStatus.kInterrupt,
-                                 highspy.HighsModelStatus.kSolutionLimit,
-                                 highspy.HighsModelStatus.kIterationLimit):
-            status_s = "time_limit"
+        elif feasible and ms in (MS.kInterrupt, MS.kSolutionLimit, MS.kIterationLimit):
+            status_s = "work_limit"      # deterministic node / solution limit: best incumbent
         else:
             return None, h.modelStatusToString(ms).lower(), iters, nb
         x = np.asarray(h.getSolution().col_value)
