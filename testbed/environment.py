@@ -136,7 +136,7 @@ class Environment:
         return Observation(t, eta, nu)
 
     def solver_fault_active(self, name: str, t: float) -> bool:
-        return any(v == name and t0 <= t < t1 for t0, t1, v in self.solver_faults)
+        return any(v == name and t0 - 1e-9 <= t < t1 - 1e-9 for t0, t1, v in self.solver_faults)
 
 
 FIELD_PRESET: dict[str, Any] = {

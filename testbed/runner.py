@@ -204,6 +204,8 @@ def run_scenario(sc: Scenario, scenario_yaml: str, out_dir: Path | None, *, prog
         if log is not None:
             log.log_step(t, {n: {"eta": st[n][0], "nu": st[n][1], "u": plant.thrust(n)} for n in names})
 
+    last_seen: dict[tuple[str, str], float] = {}
+    stale: set[tuple[str, str]] = set()
     formation_changes = sorted(
         [(c.t, v.name, c) for v in sc.vessels if v.formation for c in v.formation.changes],
         key=lambda x: x[0])
@@ -231,6 +233,34 @@ def run_scenario(sc: Scenario, scenario_yaml: str, out_dir: Path | None, *, prog
                 event(t, "info", "formation_change", f"{vname}: headway {ch.headway} offset {ch.offset}")
                 fc_idx += 1
             inbox = {n: channel.receive(n, t) for n in names}
+            # what the agents experience of faults, for the log: stale links, fault windows
+            for n in names:
+                for m in inbox[n]:
+                    last_seen[(n, m.vessel_id)] = max(last_seen.get((n, m.vessel_id), -1e9), m.stamp)
+                for other in names:
+                    if other == n:
+                        continue
+                    age = t - last_seen.get((n, other), 0.0)
+                    key = (n, other)
+                    if age > 2.5 * Tc and key not in stale and t > 2.5 * Tc:
+                        stale.add(key)
+                        event(t, "warning", "messages_stale",
+                              f"{n}: no message from {other} for {age:.1f} s (using its last predictions)")
+                    elif age <= 2.5 * Tc and key in stale:
+                        stale.discard(key)
+                        event(t, "info", "messages_restored", f"{n}: messages from {other} again")
+            for t0f, t1f, vf in env.solver_faults:
+                if abs(t - t0f) < Tc / 2:
+                    event(t, "warning", "solver_fault_start", f"{vf}: controller failure forced until {t1f:.1f} s")
+                if abs(t - t1f) < Tc / 2:
+                    event(t, "info", "solver_fault_end", f"{vf}: forced controller failure over")
+            for t0g, t1g in env.gnss_dropouts:
+                for edge, label in ((t0g, "gnss_dropout_start"), (t1g, "gnss_dropout_end")):
+                    if abs(t - edge) < Tc / 2:
+                        sig = {n: float(np.sqrt(np.trace(env.filters[n].estimate()[2][:2, :2])))
+                               for n in env.filters}
+                        event(t, "warning" if label.endswith("start") else "info", label,
+                              "EKF position sigma " + ", ".join(f"{n} {v:.3f} m" for n, v in sig.items()))
             for n in names:
                 obs = env.observation(plant, n, t)
                 eta = obs.eta
