@@ -240,6 +240,35 @@ def bench_render(mcap: Optional[Path] = typer.Argument(None, help="Run to render
         _write_json_atomic(res, json_file)
 
 
+@app.command("sweep")
+def sweep_cmd(study: Path = typer.Argument(..., help="Study YAML (scenarios/studies/)."),
+              out: Path = typer.Option(..., "--out", help="Output folder (records.sqlite, records.parquet, report.md)."),
+              workers: Optional[int] = typer.Option(None, "--workers", help="Worker processes (default: CPU count)."),
+              scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask: 'local' or tcp://host:port."),
+              max_runs: Optional[int] = typer.Option(None, "--max-runs", help="Start at most N runs now."),
+              no_report: bool = typer.Option(False, "--no-report", help="Skip report.md.")) -> None:
+    """Model-mismatch sweep: plan, run in parallel (resumable), export Parquet, write report.md."""
+    import logging
+
+    from testbed.study import StudyError
+    from testbed.sweep import sweep
+
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    try:
+        res = sweep(study, out, workers=workers, scheduler=scheduler, progress=True, max_runs=max_runs)
+    except StudyError as exc:
+        _fail(str(exc))
+    except RuntimeError as exc:
+        _fail(str(exc), 1)
+    if not no_report and res.records:
+        from testbed.study_report import report
+
+        typer.echo(f"wrote {report(out)}")
+    typer.echo(f"{res.ran} ran, {res.skipped} skipped, {res.remaining} remaining, {res.failed} failing "
+               f"({res.runs_per_minute:.1f} runs/min)")
+    raise typer.Exit(0 if res.complete else 1)
+
+
 @app.command()
 def demo(out: Path = typer.Option(Path("out/demo"), "--out", help="Output folder."),
          seed: int = typer.Option(0, help="Seed of the random thrust sequence.")) -> None:

@@ -26,6 +26,10 @@ What this module adds, every time MuJoCo evaluates forces (every RK4 stage):
   rigid-body terms cancel and a22 - a11 = m22 - m11), nu_dot = nu_r_dot + nu_c_dot;
 * the tendon is re-aimed along the current sway axis (it takes effect from the next
   mass-matrix evaluation; the free-water result above does not depend on it).
+* with the 6-DOF option (``PlantOptions(six_dof=True)``, flag ``SIX`` of the vessel's
+  block; the nominal plant skips it): buoyancy of a grid of hull columns from their
+  submerged volume below z = 0, mapped to the heave/pitch/roll DOFs, plus their linear
+  damping (models/roboat/README.md "6-DOF option").
 
 The callback is a numba ``cfunc``: MuJoCo calls it without the Python GIL. It reads the
 per-plant context from ``mjData.userdata`` (written by :func:`write_context`), so any
@@ -63,7 +67,20 @@ F_HI = 48          # 4 upper force limits
 CURRENT = 52       # NED current velocity (Vx, Vy), m/s; 0 in the nominal plant
 THR = 56           # 4 x THR_N thruster-dynamics parameters (see testbed/thrusters.py)
 THR_N = 6          # time constant s, rate limit N/s, deadband N, reverse gain -, gain -, mode
-STRIDE = THR + 4 * THR_N
+# 6-DOF option (PlantOptions(six_dof=True)); SIX = 0 in the nominal planar plant, which then
+# never reads the rest of this block (README "6-DOF option")
+SIX = THR + 4 * THR_N   # 1.0: the vessel has heave, pitch and roll DOFs
+Q6_ADR = SIX + 1        # 3 qpos addresses Z (heave slide), pitch hinge, roll hinge
+V6_ADR = SIX + 4        # 3 dof addresses, same order
+HS = SIX + 7            # rho g C_b (N/m^3), keel depth below the body origin T (m), hull height H (m)
+DAMP6 = SIX + 10        # linear damping on Zdot, pitch rate, roll rate (N s/m, N m s/rad, N m s/rad)
+NCOL = SIX + 13         # number of columns along x (length) and y (beam)
+N6_MAX = 24             # at most this many columns per axis
+XCOL = SIX + 15         # N6_MAX column centres along body x (Gauss-Legendre nodes, m)
+WXCOL = XCOL + N6_MAX   # their lengths (Gauss-Legendre weights, m)
+YCOL = WXCOL + N6_MAX   # N6_MAX column centres along body y (FLU, m)
+WYCOL = YCOL + N6_MAX   # their widths (m)
+STRIDE = WYCOL + N6_MAX
 
 # thruster modes (THR slot 5)
 MODE_OK, MODE_DEAD, MODE_STUCK = 0.0, 1.0, 2.0
@@ -232,6 +249,38 @@ class VesselHydro:
     current_ned: tuple[float, float] = (0.0, 0.0)
     thrusters: tuple = ()
     """Per thruster (time constant s, rate limit N/s, deadband N, reverse gain, gain, mode)."""
+    six_dof: "SixDofHydro | None" = None
+    """Hydrostatics of the 6-DOF option; None in the nominal planar plant."""
+
+
+@dataclasses.dataclass(frozen=True)
+class SixDofHydro:
+    """Context of the 6-DOF option of one vessel (README "6-DOF option").
+
+    Buoyancy: the hull box is cut into ``nx * ny`` vertical columns whose centres and sizes
+    are the Gauss-Legendre nodes and weights over the length and the beam, so the
+    waterplane area and its moments (BM) are integrated exactly for any column count >= 2;
+    each column carries ``rho g C_b A h`` at the centre of its submerged part, h its
+    submerged height (0..H) below the world plane z = 0."""
+
+    qpos_adr: tuple[int, int, int]    # Z, pitch, roll
+    dof_adr: tuple[int, int, int]
+    rho_g_cb: float                   # N/m^3
+    keel_depth: float                 # m, keel below the body origin (= draft)
+    hull_height: float                # m
+    damping: tuple[float, float, float]   # heave N s/m, pitch N m s/rad, roll N m s/rad
+    x_nodes: tuple
+    x_weights: tuple
+    y_nodes: tuple
+    y_weights: tuple
+
+
+def gauss_columns(length: float, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Column centres and widths over [-length/2, length/2]: Gauss-Legendre of order n."""
+    if not 1 <= n <= N6_MAX:
+        raise ValueError(f"column count {n}: allowed 1..{N6_MAX}")
+    x, w = np.polynomial.legendre.leggauss(n)
+    return x * length / 2, w * length / 2
 
 
 def csr_index(m: mujoco.MjModel, row: int, col: int) -> int:
@@ -267,6 +316,19 @@ def write_context(d: mujoco.MjData, vessels: list[VesselHydro]) -> None:
         ud[b + CURRENT:b + CURRENT + 2] = vh.current_ned
         for k, prm in enumerate(vh.thrusters or ((1.0, 1e9, 0.0, 1.0, 1.0, MODE_OK),) * 4):
             ud[b + THR + THR_N * k:b + THR + THR_N * (k + 1)] = prm
+        sd = vh.six_dof
+        if sd is not None:
+            ud[b + SIX] = 1.0
+            ud[b + Q6_ADR:b + Q6_ADR + 3] = sd.qpos_adr
+            ud[b + V6_ADR:b + V6_ADR + 3] = sd.dof_adr
+            ud[b + HS:b + HS + 3] = (sd.rho_g_cb, sd.keel_depth, sd.hull_height)
+            ud[b + DAMP6:b + DAMP6 + 3] = sd.damping
+            nx, ny = len(sd.x_nodes), len(sd.y_nodes)
+            ud[b + NCOL], ud[b + NCOL + 1] = nx, ny
+            ud[b + XCOL:b + XCOL + nx] = sd.x_nodes
+            ud[b + WXCOL:b + WXCOL + nx] = sd.x_weights
+            ud[b + YCOL:b + YCOL + ny] = sd.y_nodes
+            ud[b + WYCOL:b + WYCOL + ny] = sd.y_weights
 
 
 def set_thruster(d: mujoco.MjData, vessel_index: int, thruster: int, *, gain: float | None = None,

@@ -7,6 +7,8 @@ Numba caches the compiled code next to the copy, so a new process loads it in
 milliseconds, and any change of source or MuJoCo layout compiles afresh.
 
 * ``passive``: the exact Fossen forces (see hydrodynamics.py and models/roboat/README.md);
+  with the 6-DOF option (per-vessel flag SIX in the context) also the column buoyancy and
+  heave/pitch/roll damping (``_hydrostatics``, README "6-DOF option");
 * ``act_dyn`` / ``act_bias``: thruster dynamics (see thrusters.py).
 """
 
@@ -17,9 +19,10 @@ import numpy as np
 from numba import types
 from numba.extending import intrinsic
 
-from testbed.hydrodynamics import (ACT_ID, ACT_SRC, CURRENT, F_HI, F_LO, HEADER, M_IDX, MAGIC,
-                                   MODE_DEAD, MODE_STUCK, N_GAUSS, PAR, Q_ADR, QUAD, STRIDE, THR,
-                                   THR_N, V_ADR, WMAP, WRAP)
+from testbed.hydrodynamics import (ACT_ID, ACT_SRC, CURRENT, DAMP6, F_HI, F_LO, HEADER, HS,
+                                   M_IDX, MAGIC, MODE_DEAD, MODE_STUCK, N_GAUSS, NCOL, PAR, Q6_ADR,
+                                   Q_ADR, QUAD, SIX, STRIDE, THR, THR_N, V6_ADR, V_ADR, WMAP, WRAP,
+                                   WXCOL, WYCOL, XCOL, YCOL)
 
 # --- placeholders: byte offsets of pointer fields in mjData / mjModel (substituted) ---
 D_QPOS = -1
@@ -142,6 +145,52 @@ def act_bias(mptr, dptr, act_id):
     act = _load_ptr(da + D_ACT)
     return _thrust_of_act(act[int(ud[b + ACT_SRC + k])], ud, b + THR + THR_N * k)
 
+@numba.njit(cache=True)
+def _hydrostatics(ud, b, th, qpos, qvel, qfp):
+    """6-DOF option: buoyancy of the column grid and heave/pitch/roll damping, added to qfp.
+
+    Joint chain slide X, Y, Z, hinge yaw (world z), pitch (body y), roll (body x), all
+    hinges through the centre of mass at the body origin, so R = Rz(th) Ry(be) Rx(al).
+    Column (x, y) of cross-section A: submerged length along its axis l = clamp(-z_keel /
+    R22, 0, H) (exact volume of a prism cut by a plane), force rho g C_b A l up at the centre
+    of the submerged part, body point (x, y, -T + l / 2). The total force and moment about
+    the centre of mass map to the DOFs: heave slide <- F_z, pitch and roll hinges <- the
+    moment projected on their world axes (yaw axis is vertical: no hydrostatic moment)."""
+    iz = int(ud[b + Q6_ADR]); ip = int(ud[b + Q6_ADR + 1]); ir = int(ud[b + Q6_ADR + 2])
+    jz = int(ud[b + V6_ADR]); jp = int(ud[b + V6_ADR + 1]); jr = int(ud[b + V6_ADR + 2])
+    Z = qpos[iz]; be = qpos[ip]; al = qpos[ir]
+    ct = math.cos(th); st = math.sin(th)
+    cb = math.cos(be); sb = math.sin(be)
+    ca = math.cos(al); sa = math.sin(al)
+    R00 = ct * cb; R01 = ct * sb * sa - st * ca; R02 = ct * sb * ca + st * sa
+    R10 = st * cb; R11 = st * sb * sa + ct * ca; R12 = st * sb * ca - ct * sa
+    R20 = -sb; R21 = cb * sa; R22 = cb * ca
+    k = ud[b + HS]; T = ud[b + HS + 1]; H = ud[b + HS + 2]
+    nx = int(ud[b + NCOL]); ny = int(ud[b + NCOL + 1])
+    Fz = 0.0; Mx = 0.0; My = 0.0
+    if R22 > 1e-6:
+        for i in range(nx):
+            x = ud[b + XCOL + i]; wx = ud[b + WXCOL + i]
+            for jj in range(ny):
+                y = ud[b + YCOL + jj]; wy = ud[b + WYCOL + jj]
+                zk = Z + R20 * x + R21 * y - R22 * T
+                l = -zk / R22
+                if l <= 0.0:
+                    continue
+                if l > H:
+                    l = H
+                f = k * wx * wy * l
+                zc = -T + 0.5 * l
+                rx = R00 * x + R01 * y + R02 * zc
+                ry = R10 * x + R11 * y + R12 * zc
+                Fz += f
+                Mx += ry * f
+                My -= rx * f
+    # world axes of the pitch hinge Rz(th) e_y and of the roll hinge R e_x
+    qfp[jz] += Fz - ud[b + DAMP6] * qvel[jz]
+    qfp[jp] += (-st * Mx + ct * My) - ud[b + DAMP6 + 1] * qvel[jp]
+    qfp[jr] += (R00 * Mx + R10 * My) - ud[b + DAMP6 + 2] * qvel[jr]
+
 @numba.cfunc(types.void(types.voidptr, types.voidptr), nopython=True, error_model="numpy", cache=True)
 def passive(mptr, dptr):
     da = _addr(dptr)
@@ -248,4 +297,6 @@ def passive(mptr, dptr):
         iw = int(ud[b + WRAP]); jw = int(ud[b + WRAP + 1])
         wrap[iw] = -s
         wrap[jw] = c
+        if ud[b + SIX] > 0.0:
+            _hydrostatics(ud, b, th, qpos, qvel, qfp)
 

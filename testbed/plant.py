@@ -17,7 +17,7 @@ from testbed.canal_map import CanalMap, empty_map
 from testbed.contacts import ContactMonitor
 from testbed.scene import SceneOptions, build_scene, compile_scene
 from testbed.thrusters import ThrusterSettings, ideal_context
-from testbed.vessel_model import VesselParams, wrench_map_from_moments
+from testbed.vessel_model import SixDofSettings, VesselParams, hydrostatics, wrench_map_from_moments
 
 
 @dataclasses.dataclass(frozen=True)
@@ -33,6 +33,11 @@ class PlantOptions:
     """False steps the bare MJCF (rigid body + armature only), for benchmarks and tests."""
     thrusters: ThrusterSettings | None = None
     """Thruster dynamics (lag, rate limit, deadband, asymmetry); None = ideal thrusters."""
+    six_dof: bool = False
+    """Free hull: heave, roll and pitch as well, with buoyancy and hydrostatic restoring from
+    the submerged volume (models/roboat/README.md "6-DOF option"). Off in the nominal plant."""
+    six_dof_settings: SixDofSettings = SixDofSettings()
+    """Columns, heave/roll/pitch damping and added mass of the 6-DOF option."""
 
     def __post_init__(self) -> None:
         if not (isinstance(self.timestep, (int, float)) and self.timestep > 0):
@@ -59,7 +64,8 @@ class Plant:
         self.vessel_names = [n for n, _ in vessels]
         self.params = {n: p for n, p in vessels}
         self.mjcf_root = build_scene(self.canal_map, vessels, SceneOptions(timestep=options.timestep),
-                                     thruster_dynamics=options.thrusters is not None)
+                                     thruster_dynamics=options.thrusters is not None,
+                                     six_dof=options.six_dof_settings if options.six_dof else None)
         self.model, self.xml = compile_scene(self.mjcf_root)
         self.data = mujoco.MjData(self.model)
         self._index = {n: i for i, n in enumerate(self.vessel_names)}
@@ -72,6 +78,14 @@ class Plant:
             self._vadr.append(np.array([m.jnt_dofadr[j] for j in jids]))
             self._act.append(np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{n}/u{k}")
                                        for k in (1, 2, 3, 4)]))
+        # 6-DOF option: (Z, pitch, roll) qpos and dof addresses per vessel
+        self._qadr6, self._vadr6 = [], []
+        if options.six_dof:
+            for n in self.vessel_names:
+                jids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"{n}/{j}")
+                        for j in ("heave_z", "pitch", "roll")]
+                self._qadr6.append(tuple(int(m.jnt_qposadr[j]) for j in jids))
+                self._vadr6.append(tuple(int(m.jnt_dofadr[j]) for j in jids))
         self._qadr_t = [tuple(int(k) for k in a) for a in self._qadr]
         self._vadr_t = [tuple(int(k) for k in a) for a in self._vadr]
         self._hydro = self._hydro_context() if options.hydrodynamics else []
@@ -118,8 +132,26 @@ class Plant:
                 actuator_ids=tuple(int(a) for a in self._act[i]), act_src=tuple(src),
                 force_lo=tuple(lo), force_hi=tuple(hi),
                 thrusters=(self.options.thrusters.context() if self.options.thrusters is not None
-                           else ideal_context())))
+                           else ideal_context()),
+                six_dof=self._six_dof_context(i) if self.options.six_dof else None))
         return out
+
+    def _six_dof_context(self, i: int) -> hydrodynamics.SixDofHydro:
+        p = self.params[self.vessel_names[i]]
+        st = self.options.six_dof_settings
+        hs = hydrostatics(p, st)
+        xn, xw = hydrodynamics.gauss_columns(p.hull_length, st.columns[0])
+        yn, yw = hydrodynamics.gauss_columns(p.hull_beam, st.columns[1])
+        from testbed.vessel_model import G
+        return hydrodynamics.SixDofHydro(
+            qpos_adr=self._qadr6[i], dof_adr=self._vadr6[i],
+            rho_g_cb=p.water_density * G * hs.block_coefficient, keel_depth=p.draft,
+            hull_height=p.hull_height, damping=(hs.B33, hs.B55, hs.B44),
+            x_nodes=tuple(xn), x_weights=tuple(xw), y_nodes=tuple(yn), y_weights=tuple(yw))
+
+    def hydrostatics(self, name: str):
+        """The 6-DOF option's hydrostatic numbers of a vessel (testbed.vessel_model.Hydrostatics)."""
+        return hydrostatics(self.params[name], self.options.six_dof_settings)
 
     def _wrench_map(self, d: mujoco.MjData, i: int) -> np.ndarray:
         """(3, 4) body-NED wrench per unit actuator force, read from the compiled model."""
@@ -168,6 +200,55 @@ class Plant:
         # written out for speed; tests/test_plant_model.py checks they agree
         return (np.array([X, -Y, -th]),
                 np.array([c * xd + s * yd, s * xd - c * yd, -td]))
+
+    # --- 6-DOF option -------------------------------------------------------------------
+    # NED / FRD from MuJoCo's NWU / FLU (the sign map of testbed/frames.py extended to 3-D:
+    # F = diag(1, -1, -1) on both sides, F Rz(th) Ry(be) Rx(al) F = Rz(-th) Ry(-be) Rx(al)),
+    # so psi = -yaw hinge, pitch = -pitch hinge, roll = roll hinge, z_down = -Z.
+    def _six(self, name: str) -> int:
+        if not self.options.six_dof:
+            raise ValueError("6-DOF getters need PlantOptions(six_dof=True)")
+        return self._index[name]
+
+    def vessel_pose6(self, name: str) -> np.ndarray:
+        """[x, y, z, roll, pitch, psi]: NED position (z down, 0 = the body origin on the
+        water plane, i.e. the hull floating at its params.yaml draft) and ZYX Euler angles
+        (psi about z down, then pitch about the new y starboard, bow up positive, then roll
+        about x forward, starboard down positive)."""
+        i = self._six(name)
+        q = self.data.qpos
+        qa, q6 = self._qadr_t[i], self._qadr6[i]
+        return np.array([q[qa[0]], -q[qa[1]], -q[q6[0]], q[q6[2]], -q[q6[1]], -q[qa[2]]])
+
+    def vessel_velocity6(self, name: str) -> np.ndarray:
+        """[u, v, w, p, q, r]: body FRD linear (m/s) and angular (rad/s) velocity."""
+        i = self._six(name)
+        qp, qv = self.data.qpos, self.data.qvel
+        qa, q6, va, v6 = self._qadr_t[i], self._qadr6[i], self._vadr_t[i], self._vadr6[i]
+        th, be, al = qp[qa[2]], qp[q6[1]], qp[q6[2]]
+        ct, st, cb, sb, ca, sa = (math.cos(th), math.sin(th), math.cos(be), math.sin(be),
+                                  math.cos(al), math.sin(al))
+        R = np.array([[ct * cb, ct * sb * sa - st * ca, ct * sb * ca + st * sa],
+                      [st * cb, st * sb * sa + ct * ca, st * sb * ca - ct * sa],
+                      [-sb, cb * sa, cb * ca]])
+        v_flu = R.T @ np.array([qv[va[0]], qv[va[1]], qv[v6[0]]])
+        thd, bed, ald = qv[va[2]], qv[v6[1]], qv[v6[2]]
+        # body rates of the chain yaw (world z), pitch (y'), roll (x'')
+        w_flu = np.array([ald - sb * thd, ca * bed + sa * cb * thd, -sa * bed + ca * cb * thd])
+        return np.array([v_flu[0], -v_flu[1], -v_flu[2], w_flu[0], -w_flu[1], -w_flu[2]])
+
+    def set_pose6(self, name: str, pose6, velocity6=None) -> None:
+        """Set [x, y, z, roll, pitch, psi] (NED, as vessel_pose6) and optionally the world
+        rates [xdot, ydot, zdot, roll rate, pitch rate, psi rate] (NED Euler rates)."""
+        i = self._six(name)
+        x, y, z, roll, pitch, psi = (float(v) for v in pose6)
+        qa, q6, va, v6 = self._qadr_t[i], self._qadr6[i], self._vadr_t[i], self._vadr6[i]
+        d = self.data
+        d.qpos[[qa[0], qa[1], q6[0], qa[2], q6[1], q6[2]]] = (x, -y, -z, -psi, -pitch, roll)
+        rates = np.zeros(6) if velocity6 is None else np.asarray(velocity6, dtype=float)
+        d.qvel[[va[0], va[1], v6[0], va[2], v6[1], v6[2]]] = (rates[0], -rates[1], -rates[2],
+                                                             -rates[5], -rates[4], rates[3])
+        mujoco.mj_forward(self.model, d)
 
     def states(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         return {n: self.vessel_state(n) for n in self.vessel_names}

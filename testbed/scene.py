@@ -133,8 +133,12 @@ def build_arena(canal_map: CanalMap, options: SceneOptions) -> mjcf.RootElement:
 
 
 def build_scene(canal_map: CanalMap, vessels: list[tuple[str, VesselParams]],
-                options: SceneOptions = SceneOptions(), thruster_dynamics: bool = False) -> mjcf.RootElement:
-    """The full MJCF: arena plus ``vessels`` [(name, params), ...] attached with prefixes."""
+                options: SceneOptions = SceneOptions(), thruster_dynamics: bool = False,
+                six_dof=None) -> mjcf.RootElement:
+    """The full MJCF: arena plus ``vessels`` [(name, params), ...] attached with prefixes.
+
+    ``six_dof``: a :class:`testbed.vessel_model.SixDofSettings` gives every hull heave,
+    roll and pitch (README "6-DOF option"); None = the nominal planar hulls."""
     arena = build_arena(canal_map, options)
     names = [n for n, _ in vessels]
     if len(set(names)) != len(names):
@@ -142,7 +146,8 @@ def build_scene(canal_map: CanalMap, vessels: list[tuple[str, VesselParams]],
     for name, params in vessels:
         if not name or "/" in name:
             raise ValueError(f"vessel name {name!r}: must be non-empty without '/'")
-        arena.worldbody.attach(build_vessel(name, params, thruster_dynamics=thruster_dynamics))
+        arena.worldbody.attach(build_vessel(name, params, thruster_dynamics=thruster_dynamics,
+                                            six_dof=six_dof))
     arena.size.nuserdata = hydrodynamics.userdata_size(len(vessels))
     return arena
 

@@ -64,7 +64,7 @@ def _run(agents, x, steps):
 
 def test_two_agents_formation_on_design_model():
     route = Route(np.array([[0.0, 0.0], [200.0, 0.0]]), speed=0.5)
-    generous = LocalPlannerSettings(time_limit=2.0)   # results must not depend on CPU speed
+    generous = LocalPlannerSettings(time_limit=60.0)   # results must not depend on CPU speed
     leader = Agent("L", LeaderPlanner(route), StubController(3, with_prediction=True),
                    LocalPlanner(generous), static_points=np.array([[12.0, 0.4]]))
     follower = Agent("F", FollowerPlanner("L", FollowerSettings(headway=5.0, offset=2.0)),
@@ -137,3 +137,36 @@ def test_registry_builds_real_controllers(name):
         raise AssertionError(f"controller {name} not importable: {exc!r}")
     c = make_controller(name, PARAMS, {})
     assert c.name == name and c.ts == pytest.approx(TS) and c.horizon >= 1
+
+
+def test_closed_loop_runs_are_identical():
+    """Same inputs, same results: the MILP budget is deterministic (work limits, not time)."""
+    def once():
+        route = Route(np.array([[0.0, 0.0], [200.0, 0.0]]), speed=0.5)
+        obj = np.array([[6.0, 0.3], [6.0, -0.3]])
+        leader = Agent("L", LeaderPlanner(route), StubController(3, with_prediction=True),
+                       LocalPlanner(), static_points=obj)
+        follower = Agent("F", FollowerPlanner("L", FollowerSettings(headway=5.0, offset=2.0)),
+                         StubController(3), LocalPlanner(), static_points=obj)
+        x = {"L": np.zeros(6), "F": np.array([-2.5, 2.0, 0, 0, 0, 0])}
+        return _run([leader, follower], x, 30)
+    a, b = once(), once()
+    for vid in ("L", "F"):
+        for (ta, xa, oa), (tb, xb, ob) in zip(a[vid], b[vid]):
+            np.testing.assert_array_equal(xa, xb)
+            np.testing.assert_array_equal(oa.reference, ob.reference)
+            assert oa.diagnostics["milp"].status == ob.diagnostics["milp"].status
+
+
+def test_plan_horizon_decoupled_from_controller():
+    """Np = 10 local plan; the controller's 20-step reference is the plan continued by the
+    global reference shifted by the plan's final offset; the message covers 20 steps."""
+    route = Route(np.array([[0.0, 0.0], [200.0, 0.0]]), speed=0.5)
+    a = Agent("L", LeaderPlanner(route), StubController(20), LocalPlanner(),
+              static_points=np.array([[3.0, 0.2]]))
+    assert a.plan_horizon == 10 and a.reference_horizon == 20
+    out = a.step(Observation(0.0, np.zeros(3), np.zeros(3)), [], 0.0)
+    ref, g = out.reference, out.global_reference
+    assert ref.shape == (21, 3) and out.message.predicted.shape == (21, 2)
+    off = ref[10, :2] - g[10, :2]
+    np.testing.assert_allclose(ref[11:, :2], g[11:, :2] + off, atol=1e-12)

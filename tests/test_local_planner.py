@@ -28,7 +28,7 @@ def _sail(planner, route, steps, N, others_fn=lambda t, N: [], pts=None, eta0=(0
 
 
 def test_keeps_d_safe_from_static_object_on_route():
-    st = LocalPlannerSettings(d_safe_obstacle=1.5, v_max=1.5, time_limit=2.0)  # generous: no speed dependence
+    st = LocalPlannerSettings(d_safe_obstacle=1.5, v_max=1.5, time_limit=60.0)  # generous: no speed dependence
     route = Route(np.array([[0.0, 0.0], [60.0, 0.0]]), speed=1.0)
     # on the route, 0.3 m off-centre (an exactly symmetric object makes both sides tie, and
     # proving optimality then takes HiGHS seconds)
@@ -46,7 +46,7 @@ def test_keeps_d_safe_from_static_object_on_route():
 
 
 def test_keeps_d_safe_from_crossing_vessel():
-    st = LocalPlannerSettings(d_safe_vessel=2.0, time_limit=2.0)
+    st = LocalPlannerSettings(d_safe_vessel=2.0, time_limit=60.0)
     route = Route(np.array([[0.0, 0.0], [60.0, 0.0]]), speed=1.0)
 
     def crossing(t, N):  # crosses the route at x = 15 at t = 15 s, from east to west
@@ -121,7 +121,7 @@ def test_lazy_and_full_model_agree():
     route = Route(np.array([[0.0, 0.0], [60.0, 0.0]]), speed=1.0)
     pts = point_masses(walls=[np.array([[0, 3.0], [60, 3.0]])], points=[[12.0, 0.2]], spacing=1.0)
     for lazy in (True, False):
-        st = LocalPlannerSettings(lazy=lazy, side_window=-1, time_limit=5.0, mip_rel_gap=0.0,
+        st = LocalPlannerSettings(lazy=lazy, side_window=-1, time_limit=60.0, mip_rel_gap=0.0,
                                   mip_abs_gap=1e-6)
         lead = LeaderPlanner(route)
         ref = lead.reference(5.0, None, 10, TS)
@@ -152,7 +152,7 @@ def test_point_mass_helpers():
 
 def test_timing_floor_np10_two_vessels_30_points():
     """Safety on the benchmark scenario; speed is measured by controllers.bench, not asserted."""
-    lp = LocalPlanner(LocalPlannerSettings(time_limit=2.0))
+    lp = LocalPlanner(LocalPlannerSettings(time_limit=60.0))
     route = Route(np.array([[0.0, 0.0], [100.0, 0.0]]), speed=1.0)
     walls = point_masses(walls=[np.array([[-10, -5.0], [100, -5.0]]), np.array([[-10, 5.0], [100, 5.0]])])
     obj = np.array([[15.0, 0.3]])
@@ -188,3 +188,71 @@ def test_timing_floor_np10_two_vessels_30_points():
 def test_settings_validation(kwargs, field):
     with pytest.raises(ValueError, match=field):
         LocalPlannerSettings(**kwargs)
+
+
+def _hard_problem():
+    """The object ahead on the route and another vessel coming alongside."""
+    ref = np.column_stack([0.5 * np.arange(11), np.zeros(11), np.zeros(11)])
+    obj = points_from_polygon(np.array([[2.5, -0.7], [4.0, -0.7], [4.0, 0.9], [2.5, 0.9]]), 1.0)
+    tt = TS * np.arange(11)
+    other = np.column_stack([-1.0 + 0.6 * tt, np.full(11, 2.2)])
+    return ref, obj, [other]
+
+
+def test_deterministic_budget_bit_identical():
+    """The default budget is a work limit (node count, lazy rounds), not wall-clock time:
+    two plans of the same problem are bit-identical, also when the node limit binds."""
+    ref, obj, others = _hard_problem()
+    for kw in ({}, {"max_nodes": 1}):
+        outs = []
+        for _ in range(2):
+            lp = LocalPlanner(LocalPlannerSettings(**kw))
+            p1 = lp.plan(np.zeros(2), ref, TS, others, obj)
+            p2 = lp.plan(p1.positions[1], ref + [0.5, 0.0, 0.0], TS, [o + [0.3, 0.0] for o in others], obj)
+            outs.append((p1, p2))
+        for a, b in zip(outs[0], outs[1]):
+            assert a.diagnostics.status == b.diagnostics.status
+            assert not a.diagnostics.status.startswith("wallclock")
+            np.testing.assert_array_equal(a.positions, b.positions)
+            np.testing.assert_array_equal(a.eta_d, b.eta_d)
+            assert a.n_binaries == b.n_binaries
+
+
+def test_margin_kept_in_plans():
+    ref, obj, others = _hard_problem()
+    lp = LocalPlanner(LocalPlannerSettings(margin=0.3))
+    plan = lp.plan(np.zeros(2), ref, TS, [], obj)
+    assert not plan.diagnostics.failed
+    d = np.linalg.norm(plan.positions[1:, None] - obj[None], axis=2)
+    assert d.min() >= 1.8 - TOL
+
+
+def test_recovery_when_inside_d_safe():
+    """Measured position 1.0 m from a point (inside d_safe 1.5): the plan moves away (growing
+    margin) instead of being infeasible, and reaches d_safe + margin within the horizon."""
+    ref = np.column_stack([np.full(11, 0.0), 0.25 * np.arange(11), np.zeros(11)])
+    q = np.array([[0.0, 1.0]])
+    lp = LocalPlanner(LocalPlannerSettings(margin=0.3, v_recover=0.5))
+    plan = lp.plan(np.zeros(2), ref, TS, [], q)
+    assert not plan.diagnostics.failed and plan.diagnostics.fallback is None
+    d = np.linalg.norm(plan.positions - q, axis=1)
+    i = np.arange(11)
+    assert np.all(d[1:] >= np.minimum(1.8, 1.0 - 0.02 + 0.25 * i[1:]) - TOL)
+    assert d[-1] >= 1.8 - TOL
+
+
+def test_escalation_never_deadlocks():
+    """Boxed in for several steps: after escalate_after fallbacks the planner escalates to a
+    plan that makes progress (other vessels only, static points ignored)."""
+    ring = 1.0 * np.column_stack([np.cos(np.linspace(0, 2 * np.pi, 12, endpoint=False)),
+                                  np.sin(np.linspace(0, 2 * np.pi, 12, endpoint=False))])
+    ref = np.column_stack([0.5 * np.arange(11), np.zeros(11), np.zeros(11)])
+    lp = LocalPlanner(LocalPlannerSettings(fallback="hold", escalate_after=2, v_recover=0.0,
+                                           d_safe_obstacle=1.5, recover_deviation=0.5))
+    names = []
+    for _ in range(4):
+        plan = lp.plan(np.zeros(2), ref, TS, [], ring)
+        names.append(plan.diagnostics.fallback)
+    assert names[:2] == ["hold", "hold"]
+    assert names[2] in ("vessels_only", "global_clipped")
+    assert np.linalg.norm(plan.positions[-1]) > 1.0   # progress

@@ -126,5 +126,5 @@ def test_sigterm_closes_the_log(tmp_path):
     assert rc == 130
     rec = read_run(out / "run.mcap")
     assert rec.complete
-    assert any(e[2] == "interrupted" for e in rec.events)
+    assert any(e.name == "interrupted" for e in rec.events)
     assert (out / "kpis.json").is_file()

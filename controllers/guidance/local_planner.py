@@ -46,13 +46,28 @@ Formulation (all polygons use unit normals n_m = [cos th_m, sin th_m], th_m = 2 
   - obvious sides (``side_window``): where the warm-start plan that is valid for all pairs
     clears a point through direction m*, only m* +- side_window stay free (a restriction,
     so still safe; lifted again if it makes the MILP infeasible).
-  Warm start: the shifted previous plan and the global reference rolled out under the speed
-  limit are checked for feasibility in numpy; the best feasible one (with its binaries) is
-  passed to HiGHS (setSolution). A time limit (``time_limit``, total over the lazy rounds)
-  returns the best feasible plan found; if the time runs out in a round whose incumbent
-  violates a not-yet-added pair, the valid warm-start plan is returned (status names the
-  reason, fallback = "warm_start", failed = False). A fresh HiGHS instance is made per solve
-  (0.1 ms): HiGHS checks time_limit against an instance's cumulative clock.
+  Warm start: the shifted previous plan, the global reference rolled out under the speed
+  limit and "stop here" are checked for feasibility in numpy; the best feasible one (with
+  its binaries) is passed to HiGHS (setSolution).
+* Margin and recovery: every pair keeps d = d_safe + ``margin`` (the controllers do not
+  track the plan exactly; the KPIs check d_safe). A pair whose point is already closer to
+  the measured position (d_now < d) needs only d_i = min(d, d_now - 0.02 + i v_recover ts)
+  at step i, so the plan moves away instead of being infeasible.
+* Budget (deterministic): threads = 1, random_seed 0, ``max_nodes`` B&B nodes per solve
+  (HiGHS mip_max_nodes, optional mip_max_improving_sols), restarts / sub-MIP heuristics /
+  strong branching off (``_MIP_OPTIONS``), at most ``max_rounds`` lazy rounds + one full
+  round, and at most one side-restriction lift. When the node limit binds, the best
+  incumbent is used (status "work_limit"; a lazy round whose incumbent violates a pair adds
+  it and goes on). The same inputs give bit-identical plans on any machine. ``time_limit``
+  (wall clock, total per plan, default 1 s) is only a safety net that a normal run never
+  reaches; reaching it (status "wallclock limit ...", counted in the module's
+  ``wallclock_hits``) returns the valid warm-start plan or the fallback and makes the result
+  machine dependent. A fresh HiGHS instance is made per solve (0.05 ms).
+* Recovery chain when the MILP has no solution: (1) re-solve "relaxed" (keep at least the
+  current clearance, no growth; corridor ``recover_deviation``; fallback name "relaxed",
+  not a failure); (2) the ``fallback`` setting below; (3) after more than
+  ``escalate_after`` consecutive failures, a plan that makes progress: the relaxed MILP with
+  the other vessels only ("vessels_only"), else the clipped global reference.
 * Heading (12): psi_d(k+i) = atan2(dy, dx) of consecutive planned positions, i >= 1;
   when the step is shorter than ``heading_min_step`` the previous heading is held (seeded
   by the global reference heading psi~(k)); psi_d(k) = psi_d(k+1); the sequence is unwrapped.
@@ -128,6 +143,12 @@ def _new_highs():
     return h
 
 
+_MIP_OPTIONS = {"mip_allow_restart": False, "mip_heuristic_effort": 0.0,
+                "mip_heuristic_run_rins": False, "mip_heuristic_run_rens": False,
+                "mip_heuristic_run_root_reduced_cost": False,
+                "mip_heuristic_run_feasibility_jump": False, "mip_pscost_minreliable": 0}
+"""HiGHS options of every local-planner solve (see ``LocalPlanner._highs``)."""
+
 wallclock_hits = 0
 """Process-wide count of plans that reached the wall-clock safety net ``time_limit``."""
 
@@ -160,7 +181,7 @@ class LocalPlannerSettings:
     to a point or vessel (distance d_now), step i of that pair only needs
     min(d_safe + margin, d_now + i v_recover ts), so the plan moves away instead of being
     infeasible."""
-    max_nodes: int = 300
+    max_nodes: int = 30
     """Deterministic work limit: HiGHS mip_max_nodes per MILP solve (per lazy round), in
     [1, 10^6]. When it binds the best incumbent is used (status "work_limit")."""
     max_improving_sols: int = 0
@@ -249,7 +270,7 @@ class LocalPlan:
     eta_d: np.ndarray
     """Reference eta_d(k+i) = [x_d, y_d, psi_d] of eq. (13), (Np+1, 3)."""
     diagnostics: Diagnostics
-    """status: "optimal", "time_limit" (best incumbent), "infeasible", "fallback:..." etc."""
+    """status: "optimal", "work_limit" (best incumbent), "infeasible", "relaxed (...)" etc."""
     n_binaries: int = 0
     """Number of binary variables in the MILP after pruning."""
     n_pairs: int = 0
@@ -351,6 +372,11 @@ class LocalPlanner:
             h.setOptionValue("mip_rel_gap", st.mip_rel_gap)
             h.setOptionValue("mip_abs_gap", st.mip_abs_gap)
             h.setOptionValue("mip_max_nodes", st.max_nodes)
+            # a small MILP solved under a node budget: HiGHS's restarts, sub-MIP heuristics
+            # (RINS/RENS, feasibility jump) and strong branching cost more than they gain
+            # here (measured on the S1-S6 instances); the warm start provides the incumbent
+            for k, v in _MIP_OPTIONS.items():
+                h.setOptionValue(k, v)
             if st.max_improving_sols > 0:
                 h.setOptionValue("mip_max_improving_sols", st.max_improving_sols)
             for k, v in self.extra_options.items():
@@ -656,6 +682,7 @@ class LocalPlanner:
             out.append(np.vstack([p0, prev[2:], prev[-1:] + (prev[-1:] - prev[-2:-1])]))
             out.append(np.vstack([p0, prev[2:], prev[-1:]]))   # last point held: safe for static points
         out.append(self._clipped_rollout(p0, ref, ts, vcap))
+        out.append(np.tile(p0, (N + 1, 1)))   # stop here: often valid when the others are not
         return out
 
     def _solve_subset(self, p0, ref, ts, R, blo, bhi, pairs, idx, cands, time_left):
@@ -755,7 +782,7 @@ class LocalPlanner:
             sol = self._warm_vector(p0, ref, ts, blo, bhi, ii, qq, dd, S, poss, pk, pm, ncols, lowc0, Kl,
                                     ntot, cands, vcap, V)
             if sol is not None:
-                h.setSolution(ntot, np.arange(ntot, dtype=np.int32), sol)
+                self.last_timing["warm_status"] = str(h.setSolution(ntot, np.arange(ntot, dtype=np.int32), sol))
 
         t_run = time.perf_counter()
         h.run()

@@ -29,6 +29,8 @@
   <worldbody>
     <body name="hull" childclass="roboat">
       <!-- planar DOFs; armature holds the isotropic added mass (kg, kg m^2), README eq. (A3) -->
+      <!-- the 6-DOF option (README "6-DOF option") inserts heave_z after sway_y and pitch, roll
+           after yaw when the plant composes the scene; this file stays planar -->
       <joint name="surge_x" type="slide" axis="1 0 0" armature="0.982"/>
       <joint name="sway_y" type="slide" axis="0 1 0" armature="0.982"/>
       <joint name="yaw" type="hinge" axis="0 0 1" armature="0.2605"/>

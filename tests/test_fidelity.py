@@ -1,0 +1,144 @@
+"""High-fidelity plant components inside the plant and the runner: known answers, the
+nominal plant bit for bit with everything off, and the fault scenarios."""
+
+import numpy as np
+import pytest
+
+from testbed.canal_map import map_from_dict
+from testbed.log_reader import read_run
+from testbed.plant import Plant, PlantOptions
+from testbed.runner import run_scenario
+from testbed.scenario import load
+from testbed.thrusters import ThrusterSettings
+
+
+def test_free_hull_drifts_with_a_uniform_current(vessel_params):
+    pl = Plant([("a", vessel_params)])
+    pl.reset({"a": ((0.0, 0.0, 0.7), (0.0, 0.0, 0.0))})
+    vc = np.array([0.3, -0.2])        # m/s NED
+    pl.set_current("a", vc)
+    pl.advance(60.0)
+    eta, nu = pl.vessel_state("a")
+    c, s = np.cos(eta[2]), np.sin(eta[2])
+    v_ground = np.array([c * nu[0] - s * nu[1], s * nu[0] + c * nu[1]])
+    np.testing.assert_allclose(v_ground, vc, atol=1e-6)     # drifts at the current's velocity
+    assert abs(nu[2]) < 1e-6
+
+
+def test_current_is_a_relative_velocity_not_a_force(vessel_params):
+    """Sailing with thrust in a current: speed through the water equals the still-water speed."""
+    still = Plant([("a", vessel_params)])
+    moving = Plant([("a", vessel_params)])
+    moving.set_current("a", [0.2, 0.0])
+    for p in (still, moving):
+        p.set_thrust("a", [4, 4, 0, 0])
+        p.advance(60.0)
+    (_, n0), (_, n1) = still.vessel_state("a"), moving.vessel_state("a")
+    np.testing.assert_allclose(n1[0] - 0.2, n0[0], atol=1e-6)
+
+
+def test_thruster_lag_asymmetry_and_faults(vessel_params):
+    st = ThrusterSettings(time_constant=0.2, rate_limit=1e6, deadband=0.5, reverse_gain=0.7)
+    pl = Plant([("a", vessel_params)], options=PlantOptions(thrusters=st))
+    pl.set_thrust("a", [10, -10, 0.3, 5])
+    pl.advance(0.2)
+    f = pl.thrust_actual("a")
+    assert f[0] == pytest.approx(10 * (1 - np.exp(-1)), rel=1e-4)          # first-order lag
+    assert f[1] == pytest.approx(-0.7 * 10 * (1 - np.exp(-1)), rel=1e-4)   # reverse asymmetry
+    assert f[2] == 0.0                                                    # deadband
+    pl.advance(3.0)
+    np.testing.assert_allclose(pl.thrust_actual("a"), [10, -7, 0, 5], rtol=1e-5)
+    pl.set_thruster_fault("a", 1, "dead")
+    pl.set_thruster_fault("a", 4, "gain", gain=0.5)
+    pl.advance(0.01)
+    f = pl.thrust_actual("a")
+    assert f[0] == 0.0 and f[3] == pytest.approx(2.5, rel=1e-4)
+    pl.set_thruster_fault("a", 2, "stuck")
+    pl.set_thrust("a", [0, 10, 0, 0])
+    pl.advance(1.0)
+    assert pl.thrust_actual("a")[1] == pytest.approx(-7.0, rel=1e-4)     # stuck where it was
+    # rate limit
+    pl2 = Plant([("a", vessel_params)], options=PlantOptions(thrusters=ThrusterSettings(
+        time_constant=0.01, rate_limit=20.0, deadband=0.0)))
+    pl2.set_thrust("a", [20, 0, 0, 0])
+    pl2.advance(0.5)
+    assert pl2.thrust_actual("a")[0] == pytest.approx(10.0, rel=1e-3)      # 20 N/s for 0.5 s
+
+
+def test_bank_effect_pulls_toward_the_near_quay(vessel_params):
+    """Sailing 0.5 m from a quay on its starboard side: the plant's hull gains sway velocity
+    toward the quay and a yaw rate turning the bow away (to port), against the same run
+    without the bank effect."""
+    from testbed.disturbances import BankEffect, BankSettings
+
+    cmap = map_from_dict({"name": "quay", "walls": [{"name": "east", "points": [[-50, 0.825], [200, 0.825]]}],
+                          "wall_thickness": 0.2})
+    bank = BankEffect.from_map(BankSettings(), cmap)
+    end = {}
+    for on in (False, True):
+        pl = Plant([("a", vessel_params)], cmap)
+        pl.reset({"a": ((0.0, 0.0, 0.0), (0.8, 0.0, 0.0))})
+        pl.set_thrust("a", [0.8 * vessel_params.Xu / 2] * 2 + [0, 0])
+        for _ in range(5):
+            eta, nu = pl.vessel_state("a")
+            pl.set_disturbance("a", bank.wrench(eta, nu, pl.time) if on else np.zeros(3))
+            pl.advance(0.1)
+        end[on] = pl.vessel_state("a")
+    (_, nu_off), (_, nu_on) = end[False], end[True]
+    assert abs(nu_off[1]) < 1e-9 and abs(nu_off[2]) < 1e-9
+    assert nu_on[1] > 1e-4          # sway toward the quay (starboard)
+    assert nu_on[2] < -1e-4         # bow out: yaw to port
+
+
+SHORT_PI = ["timing.duration=12", "vessels.follower1.local_planner=false",
+            "vessels.follower2.local_planner=false"]
+
+
+def test_every_component_off_is_the_nominal_plant_bit_for_bit(tmp_path):
+    off = ["plant.fidelity=field", "plant.wind=false", "plant.current=false", "plant.thrusters=false",
+           "plant.sensors=false", "plant.comm=false", "plant.waves=false", "plant.bank=false"]
+    a_sc, a_text = load("S4", SHORT_PI)
+    b_sc, b_text = load("S4", SHORT_PI + off)
+    a = run_scenario(a_sc, a_text, tmp_path / "a")
+    b = run_scenario(b_sc, b_text, tmp_path / "b")
+    for v in a.traces:
+        np.testing.assert_array_equal(a.traces[v]["eta"], b.traces[v]["eta"])
+        np.testing.assert_array_equal(a.traces[v]["u"], b.traces[v]["u"])
+
+
+def test_field_preset_agents_use_estimates(tmp_path):
+    sc, text = load("S4", SHORT_PI + ["plant.fidelity=field"])
+    res = run_scenario(sc, text, tmp_path / "f")
+    assert res.status == "ok"
+    nom_sc, nom_text = load("S4", SHORT_PI)
+    nom = run_scenario(nom_sc, nom_text, tmp_path / "n")
+    d = np.abs(res.traces["leader"]["eta"] - nom.traces["leader"]["eta"]).max()
+    assert 1e-4 < d < 2.0      # the field conditions change the motion, moderately
+
+
+@pytest.mark.parametrize("name, overrides, fault_event", [
+    ("fault_thruster", ["plant.thruster_faults.0.t=8"], "thruster_fault"),
+    ("fault_gnss_dropout", ["plant.sensors.gnss_dropouts=[[8.0, 18.0]]"], "gnss_dropout_start"),
+    ("fault_leader_comm", ["plant.comm.sender_outages.leader=[[8.0, 28.0]]"], "messages_stale"),
+    ("fault_solver", ["plant.solver_faults.0.t0=8", "plant.solver_faults.0.t1=18"], "solver_fault_start"),
+])
+def test_fault_scenarios_complete_and_log_fault_and_response(tmp_path, name, overrides, fault_event):
+    sc, text = load(name, overrides + ["timing.duration=32", "timing.kpi_warmup=5"])
+    res = run_scenario(sc, text, tmp_path / name)
+    assert res.status == "ok"
+    assert res.kpis["vessel_contacts"] == 0
+    rec = read_run(tmp_path / name / "run.mcap")
+    names = [e.name for e in rec.events]
+    assert fault_event in names
+    if name == "fault_solver":       # the documented fallback is what the log shows
+        fb = [e for e in rec.events if e.name == "fallback" and "follower1/nmpc" in e.message]
+        assert len(fb) >= 19 and all("shifted_previous" in e.message for e in fb)
+        assert all(8.0 - 1e-6 <= e.t < 18.0 for e in fb)
+    if name == "fault_leader_comm":
+        assert "messages_restored" in names
+    if name == "fault_gnss_dropout":
+        start = [e for e in rec.events if e.name == "gnss_dropout_start"][0].message
+        end = [e for e in rec.events if e.name == "gnss_dropout_end"][0].message
+        s0 = float(start.split("leader ")[1].split(" m")[0])
+        s1 = float(end.split("leader ")[1].split(" m")[0])
+        assert s1 > 2 * s0          # the EKF's uncertainty grew while dead-reckoning
