@@ -19,7 +19,8 @@ matters. With the local planner off, the reference is the global reference.
 Other vessels' predictions are re-sampled onto this agent's grid t + i ts from each message's
 stamp and dt (linear interpolation; before the first / after the last prediction the
 message's first / last point is held, or extrapolated at constant velocity with
-``others_extrapolation = "extrapolate"``). Messages older than ``max_message_age`` are ignored.
+``others_extrapolation = "extrapolate"``). A vessel whose newest message is older than
+``max_message_age`` stays an obstacle, held at the last point it was predicted to reach.
 
 Outgoing message: pose = the observed pose; predicted positions = the controller's
 ``predicted_eta`` when it covers the reference horizon H, otherwise the reference the agent
@@ -111,8 +112,9 @@ class Agent:
         if local_planner is None and self.settings.local_planner:
             local_planner = LocalPlanner()
         self.local_planner = local_planner if self.settings.local_planner else None
-        self.static_points = (np.zeros((0, 2)) if static_points is None
-                              else np.asarray(static_points, dtype=float).reshape(-1, 2))
+        # (P, 2) point masses, or (P, 3) [x, y, radius] (circular obstacles as one point)
+        sp = np.zeros((0, 2)) if static_points is None else np.asarray(static_points, dtype=float)
+        self.static_points = sp if (sp.ndim == 2 and sp.shape[1] in (2, 3)) else sp.reshape(-1, 2)
         self._latest: dict[str, Message] = {}
 
     @property
@@ -156,9 +158,13 @@ class Agent:
 
         ref = gref
         if self.local_planner is not None:
-            others = [resample_prediction(m, t, Np, ts, st.others_extrapolation == "extrapolate")
-                      for m in sorted(self._latest.values(), key=lambda m: m.vessel_id)
-                      if t - m.stamp <= st.max_message_age]
+            # fresh messages: predictions (extrapolated past their end if so set); stale ones
+            # (older than max_message_age): the vessel is kept as an obstacle held at the last
+            # point it was predicted to reach; a vessel that stops talking does not vanish
+            others = [resample_prediction(m, t, Np, ts,
+                                          st.others_extrapolation == "extrapolate"
+                                          and t - m.stamp <= st.max_message_age)
+                      for m in sorted(self._latest.values(), key=lambda m: m.vessel_id)]
             others = [o for o in others if np.all(np.isfinite(o))]
             plan = self.local_planner.plan(eta, gref[:Np + 1], ts, others, self.static_points)
             ref = plan.eta_d

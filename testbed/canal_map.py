@@ -65,12 +65,17 @@ class CanalMap:
     description: str = ""
 
     def point_masses(self, spacing: float = 1.0) -> np.ndarray:
-        """Walls and obstacle outlines as point masses (K, 2) NED at about ``spacing`` m."""
+        """Point masses (K, 3) [x, y, radius] NED for the local planner: walls and polygon
+        outlines sampled at about ``spacing`` m (radius 0), each circular obstacle as one
+        point at its centre with its radius (exact, and one disjunction instead of many)."""
         pts = [sample_polyline(w.points, spacing) for w in self.walls]
         for ob in self.obstacles:
-            outline = ob.outline()
-            pts.append(sample_polyline(np.vstack([outline, outline[:1]]), spacing))
-        return np.vstack(pts) if pts else np.zeros((0, 2))
+            if ob.polygon is not None:
+                pts.append(sample_polyline(np.vstack([ob.polygon, ob.polygon[:1]]), spacing))
+        pts = [np.c_[p, np.zeros(len(p))] for p in pts]
+        pts += [np.array([[ob.center[0], ob.center[1], ob.radius]]) for ob in self.obstacles
+                if ob.polygon is None]
+        return np.vstack(pts) if pts else np.zeros((0, 3))
 
     def clearance(self, p) -> float:
         """Smallest distance from NED point p to any wall segment or obstacle boundary, m.

@@ -240,6 +240,21 @@ def bench_render(mcap: Optional[Path] = typer.Argument(None, help="Run to render
         _write_json_atomic(res, json_file)
 
 
+@app.command()
+def regress(update: bool = typer.Option(False, "--update", help="Rewrite the baselines in scenarios/regression/baselines/ and print the diff against the old ones."),
+            only: Optional[str] = typer.Option(None, "--only", help="Comma-separated entries of the set, e.g. S1,fault_solver."),
+            out: Path = typer.Option(Path("out/regress"), "--out", help="Runs and summary.md go here."),
+            artifacts: Optional[Path] = typer.Option(None, "--artifacts", help="Keep run.mcap and a video of each failing scenario here.")) -> None:
+    """Run the regression set (scenarios/regression/set.yaml) and compare with the committed baselines."""
+    from testbed.regress import RegressionError, regress as run_regress
+
+    try:
+        report = run_regress(update=update, only=only, out_dir=out, artifacts_dir=artifacts, echo=typer.echo)
+    except RegressionError as exc:
+        _fail(str(exc))
+    raise typer.Exit(report.exit_code)
+
+
 @app.command("sweep")
 def sweep_cmd(study: Path = typer.Argument(..., help="Study YAML (scenarios/studies/)."),
               out: Path = typer.Option(..., "--out", help="Output folder (records.sqlite, records.parquet, report.md)."),

@@ -18,7 +18,6 @@ numbers would not be comparable); regenerate them with ``testbed regress --updat
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import datetime as _dt
 import fnmatch

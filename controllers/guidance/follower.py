@@ -33,7 +33,10 @@ Design choices where the paper is silent (all documented settings):
   Beyond the end of the prediction horizon, or when the predictions are stale or missing,
   ``prediction_policy`` decides: "extrapolate" continues at constant velocity (from the last
   two predicted points, or from the last two history poses when there are no fresh
-  predictions), "hold" keeps the last predicted point (or the newest pose).
+  predictions) for at most ``max_extrapolation`` s and then holds, "hold" keeps the last
+  predicted point (or the newest pose). So after a long loss of the leader's messages the
+  follower's reference stops and the follower waits (logged by the runner as
+  "messages_stale"), and resumes when messages return.
 """
 
 from __future__ import annotations
@@ -65,6 +68,9 @@ class FollowerSettings:
     """Beyond / without fresh predictions: "extrapolate" (constant velocity) or "hold"."""
     max_prediction_age: float = 2.0
     """Predictions older than this (t - stamp) are ignored as stale, s (> 0)."""
+    max_extrapolation: float = 3.0
+    """Constant-velocity extrapolation stops this long after the newest leader information
+    (last prediction, or last pose when predictions are stale); then the leader is held, s (>= 0)."""
     history_length: float = 120.0
     """Seconds of leader pose history kept (> headway + 1 s)."""
 
@@ -76,6 +82,7 @@ class FollowerSettings:
         check_bool(self, "round_headway")
         check_choice(self, "prediction_policy", ("extrapolate", "hold"))
         coerce_float(self, "max_prediction_age", 0.0, None, lo_open=True)
+        coerce_float(self, "max_extrapolation", 0.0, 600.0)
         coerce_float(self, "history_length", self.headway + 1.0, None)
 
 
@@ -180,7 +187,11 @@ class FollowerPlanner:
         beyond = tf > tt[-1]
         if np.any(beyond) and pol == "extrapolate" and len(tt) >= 2 and tt[-1] - tt[-2] > 1e-9:
             vel = (pos[-1] - pos[-2]) / (tt[-1] - tt[-2])
-            res[beyond, :2] = pos[-1] + (tf[beyond] - tt[-1])[:, None] * vel
+            # extrapolate at most max_extrapolation s past the newest information, then hold:
+            # with the leader's messages lost for long, the follower's reference stops and
+            # waits instead of sailing on a guess (fault scenario fault_leader_comm)
+            ahead = np.minimum(tf[beyond] - tt[-1], self.settings.max_extrapolation)
+            res[beyond, :2] = pos[-1] + ahead[:, None] * vel
             res[beyond, 2] = psi[-1]
         out[fut] = res
         return out

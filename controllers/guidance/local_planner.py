@@ -167,13 +167,16 @@ class LocalPlannerSettings:
     """Lower speed bound of eq. (11), m/s in [0, v_max); 0 = relaxed (no binaries)."""
     objective_norm: str = "octagon"
     """Linearised norm of eq. (8): "l1", "inf" or "octagon"."""
-    separation_sides: int = 8
-    """Directions of the separation disjunction (polygon circumscribing d_safe), in [4, 32]."""
+    separation_sides: int = 4
+    """Directions of the separation disjunction (polygon circumscribing d_safe), in [4, 32].
+    4 (a square, up to sqrt(2) conservative on its diagonals) is the default by measurement:
+    on the hard steps of S3 (a follower between the leader and the object) 8 directions took
+    150-270 ms per plan and 4 took 15-40 ms, with the margin keeping d_safe in closed loop."""
     speed_sides: int = 16
     """Sides of the speed polygon inscribed in the v_max circle, in [4, 64]."""
     speed_lower_sides: int = 8
     """Directions of the v_min disjunction, in [4, 32] (used only when v_min > 0)."""
-    margin: float = 0.3
+    margin: float = 0.4
     """Planning margin, m (>= 0): the MILP keeps d_safe + margin from points and vessels, so
     the real vessels (which do not track their plans exactly) keep d_safe; the KPIs check d_safe."""
     v_recover: float = 0.5
@@ -311,6 +314,16 @@ def point_masses(walls=(), obstacles=(), points=(), spacing: float = 1.0) -> np.
     if len(points):
         parts.append(np.asarray(points, dtype=float).reshape(-1, 2))
     return np.vstack(parts) if parts else np.zeros((0, 2))
+
+
+def _split_points(static_points) -> tuple[np.ndarray, np.ndarray]:
+    """(P, 2) centres and (P,) radii of static point masses given as (P, 2) (radius 0) or
+    (P, 3) [x, y, radius]: a circular obstacle is one point with its radius, exactly."""
+    P = np.asarray(static_points, dtype=float)
+    if P.ndim == 2 and P.shape[1] == 3:
+        return P[:, :2], P[:, 2]
+    P = P.reshape(-1, 2)
+    return P, np.zeros(len(P))
 
 
 def _dirs(k: int, offset: float = 0.0) -> np.ndarray:
@@ -469,8 +482,9 @@ class LocalPlanner:
     def _violates(self, pos, others, static_points) -> bool:
         st = self.settings
         if static_points is not None and len(static_points):
-            P = np.asarray(static_points, dtype=float).reshape(-1, 2)
-            if np.linalg.norm(pos[1:, None, :] - P[None], axis=2).min() < st.d_safe_obstacle - 1e-9:
+            P, rad = _split_points(static_points)
+            dist = np.linalg.norm(pos[1:, None, :] - P[None], axis=2) - rad[None, :]
+            if dist.min() < st.d_safe_obstacle - 1e-9:
                 return True
         for o in others:
             o = np.asarray(o, dtype=float).reshape(-1, 2)
@@ -522,11 +536,11 @@ class LocalPlanner:
         items_i, items_q, items_d, items_now = [], [], [], []
         step = np.arange(1, N + 1)
         if static_points is not None and len(static_points):
-            P = np.asarray(static_points, dtype=float).reshape(-1, 2)
+            P, rad = _split_points(static_points)
             ii = np.repeat(step, len(P))
             qq = np.tile(P, (N, 1))
             items_i.append(ii); items_q.append(qq)
-            items_d.append(np.full(len(ii), st.d_safe_obstacle + st.margin))
+            items_d.append(np.tile(st.d_safe_obstacle + st.margin + rad, N))
             items_now.append(np.tile(np.linalg.norm(P - p0, axis=1), N))
         for o in others:
             o = np.asarray(o, dtype=float).reshape(-1, 2)
