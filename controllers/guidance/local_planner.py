@@ -352,6 +352,12 @@ def headings_from_positions(pos: np.ndarray, psi_seed: float, min_step: float) -
             prev = math.atan2(d[i - 1, 1], d[i - 1, 0])
         psi[i] = prev
     psi[0] = psi[1] if n > 1 else psi_seed
+    if n > 2:
+        # the first segment starts at the measured position (eq. 9): its direction carries
+        # the tracking error and would feed it back as a heading command (measured: FL-MPC
+        # followers oscillated with 0.55 rad heading RMSE on a plan equal to the global
+        # reference); rows 0 and 1 take the heading of the first planned segment instead
+        psi[0] = psi[1] = psi[2]
     return unwrap_near(psi, psi_seed)
 
 
@@ -817,6 +823,23 @@ class LocalPlanner:
         else:
             return None, h.modelStatusToString(ms).lower(), iters, nb
         x = np.asarray(h.getSolution().col_value)
+        if nb:
+            # polish: binaries fixed at the incumbent's values, the LP solved to optimality.
+            # A MIP stopped at its gap or node limit leaves the continuous part suboptimal by
+            # up to the gap (centimetres), which turns into heading noise through eq. (12);
+            # the polished plan is the exact optimum for the chosen sides (deterministic, ~1 ms).
+            xb = np.round(x[ncols:])
+            lp = self._highs()
+            lp.setOptionValue("time_limit", 1e30)
+            lo_p, hi_p = lo.copy(), hi.copy()
+            lo_p[ncols:] = xb
+            hi_p[ncols:] = xb
+            if lp.passModel(ntot, len(rlo), len(a_index), 2, 1, 0.0, cost, lo_p, hi_p, rlo, rhi,
+                            starts, a_index, a_value, np.zeros(ntot, dtype=np.int32)) != highspy.HighsStatus.kError:
+                lp.run()
+                if lp.getModelStatus() == MS.kOptimal:
+                    x = np.asarray(lp.getSolution().col_value)
+                    iters += int(max(lp.getInfo().simplex_iteration_count, 0))
         return np.vstack([p0, x[:nx].reshape(N, 2)]), status_s, iters, nb
 
     def _warm_vector(self, p0, ref, ts, blo, bhi, ii, qq, dd, S, poss, pk, pm, ncols, lowc0, Kl, ntot,
