@@ -131,8 +131,10 @@ def test_fault_scenarios_complete_and_log_fault_and_response(tmp_path, name, ove
     names = [e.name for e in rec.events]
     assert fault_event in names
     if name == "fault_solver":       # the documented fallback is what the log shows
-        fb = [e for e in rec.events if e.name == "fallback" and "follower1/nmpc" in e.message]
-        assert len(fb) >= 19 and all("shifted_previous" in e.message for e in fb)
+        fb = [e for e in rec.events if e.name == "fallback" and "follower1/nmpc" in e.message
+              and "ForcedFailure" in e.message]
+        # every control step of the window (8.0 .. 17.5 s) failed and took the documented fallback
+        assert len(fb) == 20 and all("shifted_previous" in e.message or "zero_thrust" in e.message for e in fb)
         assert all(8.0 - 1e-6 <= e.t < 18.0 for e in fb)
     if name == "fault_leader_comm":
         assert "messages_restored" in names
