@@ -108,6 +108,16 @@ def reproduce(out: Path, tests=None, duration: float | None = None) -> Path:
         lines.append(f"| S (PI = 100 %) | {m.upper()} | {pct:.0f} % | {PAPER['S'][m]:.0f} % | {n} |")
     for m, (pct, n, _, _) in e_norm.items():
         lines.append(f"| E (FL-MPC = 100 %) | {m.upper()} | {pct:.0f} % | {PAPER['E'][m]:.0f} % | {n} |")
+    lines += [""]
+    for label, norm, paper in (("S", s_norm, PAPER["S"]), ("E", e_norm, PAPER["E"])):
+        for m, (pct, n, rows, _) in norm.items():
+            if not rows or not math.isfinite(pct) or abs(pct - paper[m]) <= 20:
+                continue
+            by_kpi = sorted(((float(np.mean([r[4] for r in rows if r[3] == k])), k) for k in KPI_NAMES
+                             if any(r[3] == k for r in rows)), reverse=pct > paper[m])
+            drivers = ", ".join(f"{k} ({v:.2f})" for v, k in by_kpi[:2])
+            lines.append(f"- {label}: {m.upper()} at {pct:.0f} % against the paper's {paper[m]:.0f} %: "
+                         f"driven most by {drivers} (mean ratio to the baseline; per-KPI table below).")
     lines += ["", "Normalisation: " + __doc__.split("Normalisation", 1)[1].split('"""')[0].strip(), ""]
     lines += ["## Per-KPI ratios (where ours differ, this is the evidence)", ""]
     for label, norm in (("S", s_norm), ("E", e_norm)):

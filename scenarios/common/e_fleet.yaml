@@ -1,7 +1,9 @@
 # E tests: two vessels (the paper's field experiments), headway 5 s, offset 2 m. In this
-# testbed they run on the plant with disturbances once the fidelity presets exist; until
-# then on the nominal plant (the reproduction report says which).
+# testbed they run on the `field` preset: wind with gusts, current, RTK-GNSS/compass/gyro
+# through an EKF, thruster lag (testbed/environment.py, FIELD_PRESET).
 extends: marineterrein.yaml
+plant:
+  fidelity: field
 vessels:
   - name: leader
     role: leader
