@@ -115,7 +115,7 @@ class NMPCSettings:
     """Factor on Q for the last stage eta(k+Np) (>= 0); 1 = the paper's plain sum."""
     rk4_substeps: int = 1
     """RK4 substeps per ts inside the prediction model (integer >= 1)."""
-    solver: str = "fatrop"
+    solver: str = "ipopt"
     """NLP solver: one of 'fatrop', 'ipopt', 'sqpmethod_qrqp', 'sqpmethod_osqp'."""
     max_iter: int = 200
     """Iteration limit of the NLP solver (integer >= 1); hitting it counts as a failure.
