@@ -35,7 +35,8 @@ def replay(
     thrust: Path = typer.Option(..., "--thrust", help="CSV with header t,u1,u2,u3,u4 (s, N)."),
     duration: float = typer.Option(..., "--duration", help="Length of the replay, s."),
     dt: float = typer.Option(0.1, "--dt", help="Output interval, s."),
-    plant: str = typer.Option("nominal", "--plant", help="Plant fidelity: nominal."),
+    plant: str = typer.Option("nominal", "--plant", help="Plant fidelity: nominal or field."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the field plant's disturbances."),
     initial: str = typer.Option("0,0,0,0,0,0", "--initial", help="x,y,psi,u,v,r (NED, SI)."),
     out: Path = typer.Option(..., "--out", help="Output CSV t,x,y,psi,u,v,r."),
     physics_dt: Optional[float] = typer.Option(None, "--physics-dt", help="Physics step, s (default: plant default)."),
@@ -53,7 +54,7 @@ def replay(
         if physics_dt is not None and not physics_dt > 0:
             raise InputError(f"--physics-dt {physics_dt}: must be > 0 s")
         times, u = read_thrust_csv(thrust)
-        rows = run_replay(times, u, duration, dt, plant, init, timestep=physics_dt)
+        rows = run_replay(times, u, duration, dt, plant, init, timestep=physics_dt, seed=seed)
     except InputError as exc:
         _fail(str(exc))
     write_state_csv(rows, out)

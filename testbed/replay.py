@@ -25,7 +25,7 @@ from testbed.vessel_model import VesselParams
 
 THRUST_COLUMNS = ("t", "u1", "u2", "u3", "u4")
 STATE_COLUMNS = ("t", "x", "y", "psi", "u", "v", "r")
-PLANTS = ("nominal",)
+PLANTS = ("nominal", "field")
 
 
 class InputError(ValueError):
@@ -77,9 +77,25 @@ def read_thrust_csv(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     return data[:, 0], data[:, 1:]
 
 
+def _field_environment(seed: int):
+    """(ThrusterSettings, Environment) of the field preset for one open-water vessel."""
+    from types import SimpleNamespace
+
+    from testbed.canal_map import empty_map
+    from testbed.environment import FIELD_PRESET, build_environment
+
+    preset = {k: v for k, v in FIELD_PRESET.items() if k in ("current", "wind", "thrusters")}
+    spec = SimpleNamespace(fidelity="nominal", quadratic_damping=False, disturbance_period=0.1,
+                           thruster_faults=[], solver_faults=[], waves=None, bank=None, sensors=None,
+                           comm=None, **preset)
+    sc = SimpleNamespace(plant=spec, vessels=[SimpleNamespace(name="roboat")])
+    env, thr, _ = build_environment(sc, empty_map(), np.random.default_rng(seed), {"roboat": None})
+    return thr, env
+
+
 def replay(times: np.ndarray, thrust: np.ndarray, duration: float, dt_out: float = 0.1,
            plant: str = "nominal", initial=(0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
-           timestep: float | None = None) -> np.ndarray:
+           timestep: float | None = None, seed: int = 0) -> np.ndarray:
     """Rows [t, x, y, psi, u, v, r] at every output interval from 0 to duration."""
     if plant not in PLANTS:
         raise InputError(f"--plant {plant!r}: allowed values {', '.join(PLANTS)}")
@@ -90,9 +106,19 @@ def replay(times: np.ndarray, thrust: np.ndarray, duration: float, dt_out: float
     initial = np.asarray(initial, dtype=float)
     if initial.shape != (6,) or not np.all(np.isfinite(initial)):
         raise InputError(f"--initial: expected 6 finite numbers x,y,psi,u,v,r, got {initial}")
-    opts = PlantOptions() if timestep is None else PlantOptions(timestep=timestep)
+    env, thr = None, None
+    if plant == "field":
+        thr, env = _field_environment(seed)
+    opts = PlantOptions(thrusters=thr) if timestep is None else PlantOptions(timestep=timestep, thrusters=thr)
     pl = Plant([("roboat", VesselParams.load())], options=opts)
     pl.reset({"roboat": (initial[:3], initial[3:])})
+    before = None
+    if env is not None:
+        env.start(pl)
+
+        def before(p):
+            if p.time >= env.next_due - 1e-9:
+                env.physics_step(p)
     n_out = int(math.floor(duration / dt_out + 1e-9)) + 1
     t_out = np.arange(n_out) * dt_out
     changes = times[times > 0]
@@ -102,7 +128,7 @@ def replay(times: np.ndarray, thrust: np.ndarray, duration: float, dt_out: float
     seg = np.searchsorted(times, 0.0, side="right") - 1
     for t_ev in events:
         if t_ev > pl.time:
-            pl.advance(t_ev - pl.time)
+            pl.advance(t_ev - pl.time, before)
         while seg + 1 < len(times) and times[seg + 1] <= t_ev + 1e-12:
             seg += 1
         pl.set_thrust("roboat", thrust[seg])

@@ -51,3 +51,18 @@ def test_output_rows_and_hold_semantics(tmp_path):
     np.testing.assert_allclose(data[:, 0], np.arange(7) * 0.5)
     # before t = 1.5 s the surge force is 2 N, after 4 N: acceleration at rest 2/m11
     assert data[1, 4] == pytest.approx(2.0 / 6.012 * (1 - np.exp(-0.5 * 6.012 / 12.982)), rel=1e-6)
+
+
+def test_field_plant_replay_is_seeded_and_differs_from_nominal(tmp_path):
+    thr = tmp_path / "ok.csv"
+    thr.write_text("t,u1,u2,u3,u4\n0,4,4,0,0\n")
+    outs = {}
+    for name, args in (("nom", ["--plant", "nominal"]), ("f1", ["--plant", "field", "--seed", "3"]),
+                       ("f2", ["--plant", "field", "--seed", "3"]), ("f3", ["--plant", "field", "--seed", "4"])):
+        out = tmp_path / f"{name}.csv"
+        res = run_cli("replay", "--thrust", thr, "--duration", 20, "--out", out, *args)
+        assert res.returncode == 0, res.stderr
+        outs[name] = np.loadtxt(out, delimiter=",", skiprows=1)
+    np.testing.assert_array_equal(outs["f1"], outs["f2"])            # same seed, same result
+    assert np.abs(outs["f1"][:, 1:3] - outs["nom"][:, 1:3]).max() > 0.05   # wind, current, lag act
+    assert np.abs(outs["f1"][:, 1:3] - outs["f3"][:, 1:3]).max() > 1e-6    # gusts depend on the seed
