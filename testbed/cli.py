@@ -193,12 +193,13 @@ def rerun(mcap: Path = typer.Argument(..., help="A run.mcap written by testbed r
 @app.command()
 def reproduce(out: Path = typer.Option(Path("out/reproduce"), "--out", help="Output folder."),
               only: Optional[str] = typer.Option(None, "--only", help="Comma-separated subset, e.g. S1,S2."),
-              duration: Optional[float] = typer.Option(None, "--duration", help="Override every test's duration, s.")) -> None:
-    """Run S1-S6 and E2-E6 and write report.md beside the paper's numbers."""
+              duration: Optional[float] = typer.Option(None, "--duration", help="Override every test's duration, s."),
+              video: bool = typer.Option(False, "--video", help="Also render a video per test (640x360, 8x).")) -> None:
+    """Run S1-S6 and E2-E6 and write report.md beside the paper's numbers (a still per test)."""
     from testbed.reproduce import reproduce as run_all
 
     tests = only.split(",") if only else None
-    report = run_all(out, tests, duration)
+    report = run_all(out, tests, duration, video)
     typer.echo(f"wrote {report}")
 
 

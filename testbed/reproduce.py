@@ -75,20 +75,43 @@ def _bar_chart(results: dict, tests, path: Path, title: str) -> None:
     plt.close(fig)
 
 
-def reproduce(out: Path, tests=None, duration: float | None = None) -> Path:
+def _media(run_dir: Path, sim_time: float, video: bool) -> tuple[str | None, str | None]:
+    """(still, video) file names for the report: a PNG still of every run; an MP4 when asked.
+    A rendering failure (no GL) is reported in the report, never fatal."""
+    from testbed.render import RenderError, render_run
+
+    mcap = run_dir / "run.mcap"
+    try:
+        if video:
+            render_run(mcap, run_dir / "video.mp4", size=(640, 360), fps=15, speed=8.0,
+                       still_path=run_dir / "still.png")
+            return "still.png", "video.mp4"
+        t0 = 0.6 * sim_time     # the still: the formation well into the run
+        tmp = run_dir / ".still_clip.mp4"
+        render_run(mcap, tmp, size=(960, 540), fps=2, speed=1.0, still_path=run_dir / "still.png",
+                   t_start=t0, t_end=t0 + 0.5)
+        tmp.unlink(missing_ok=True)
+        return "still.png", None
+    except (RenderError, ValueError, OSError) as exc:
+        print(f"{run_dir.name}: no still/video ({exc})", flush=True)
+        return None, None
+
+
+def reproduce(out: Path, tests=None, duration: float | None = None, video: bool = False) -> Path:
     from testbed.runner import run_scenario
     from testbed.scenario import load
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     tests = list(tests) if tests else list(S_TESTS + E_TESTS)
-    results, plants = {}, {}
+    results, plants, media = {}, {}, {}
     for name in tests:
         ov = [f"timing.duration={duration}"] if duration else []
         sc, text = load(name, ov)
         res = run_scenario(sc, text, out / name, progress=True)
         results[name] = res.kpis
         plants[name] = sc.plant.fidelity
+        media[name] = _media(out / name, res.kpis["sim_time_s"], video)
         print(f"{name}: {res.status}, x{res.kpis['real_time_factor']:.1f} real time", flush=True)
     (out / "results.json").write_text(json.dumps(results, indent=2, default=float))
     _bar_chart(results, S_TESTS, out / "kpis_S.png", "S tests (simulation), cf. the paper's Fig. 6")
@@ -151,6 +174,9 @@ def reproduce(out: Path, tests=None, duration: float | None = None) -> Path:
         for c, s in k["solver"].items():
             lines.append(f"| {c} | {s['median_ms']:.2f} | {s['p99_ms']:.2f} | {s['failures']} | {s['fallbacks']} |")
         lines += ["", f"![{t} tracks]({t}/tracks.png)", ""]
+        still, vid = media.get(t, (None, None))
+        if still:
+            lines += [f"![{t} still]({t}/{still})" + (f" [video]({t}/{vid})" if vid else ""), ""]
     report = out / "report.md"
     report.write_text("\n".join(lines) + "\n")
     return report
