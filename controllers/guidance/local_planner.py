@@ -635,6 +635,19 @@ class LocalPlanner:
                 fixed |= clear
         pairs = (ii, qq, dd, possible, bigM)
 
+        # the global reference itself (from the measured position): if it meets every
+        # constraint, its cost is 0, the minimum of (8), so it is the optimum: no solve
+        exact = np.vstack([p0, ref[1:]])
+        ok = np.max(np.diff(exact, axis=0) @ V.T) <= vcap + 1e-7
+        ok = ok and not (np.any(exact < blo - 1e-7) or np.any(exact > bhi + 1e-7))
+        if st.v_min > 0:
+            ok = ok and np.min(np.linalg.norm(np.diff(exact, axis=0), axis=1)) >= st.v_min * ts - 1e-7
+        if ok and n_pairs:
+            ok = bool(np.all(np.linalg.norm(exact[ii] - qq, axis=1) >= dd - 1e-7))
+        if ok:
+            self.last_timing["rounds"] = 0
+            return exact, Diagnostics(status="optimal (reference feasible)"), 0, n_pairs
+
         # --- lazy constraint generation -----------------------------------------------------
         # Start with the pairs near the reference / the warm-start candidates; solve; add every
         # pair the plan violates (Euclidean distance < d_safe) plus its neighbourhood; repeat.
