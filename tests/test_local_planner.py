@@ -106,7 +106,11 @@ def test_v_min_with_binaries_and_heading_eq12():
     assert steps.min() >= 0.4 * TS - 1e-6
     d = np.diff(plan.positions, axis=0)
     psi = np.arctan2(d[:, 1], d[:, 0])
-    np.testing.assert_allclose(np.cos(plan.eta_d[1:, 2] - psi), 1.0, atol=1e-9)
+    # eq. (12) for the planned segments i >= 2; rows 0 and 1 take the first planned
+    # segment's heading (the segment from the measured position is not used, see
+    # headings_from_positions)
+    np.testing.assert_allclose(np.cos(plan.eta_d[2:, 2] - psi[1:]), 1.0, atol=1e-9)
+    np.testing.assert_allclose(np.cos(plan.eta_d[:2, 2] - psi[1]), 1.0, atol=1e-9)
 
 
 def test_heading_held_when_step_tiny():
