@@ -34,9 +34,9 @@ def top_clip(run_mcap, tmp_path_factory):
     try:
         res = render.render_run(run_mcap, out, camera="top", size=(W, H), fps=FPS, speed=SPEED,
                                 t_end=T_END, overlays=False, text=False)
-    except render.RenderError as exc:  # no GL on this machine: the error must be helpful
+    except render.RenderError as exc:  # these machines render headless (EGL/llvmpipe): a failure
         assert "libegl1" in str(exc) and "libosmesa6" in str(exc)
-        pytest.skip(f"no offscreen GL: {exc}")
+        pytest.fail(f"no offscreen GL on this machine: {exc}")
     return out, res
 
 
