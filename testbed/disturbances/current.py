@@ -57,18 +57,12 @@ import math
 
 import numpy as np
 
+from ._validate import check_range
+
 _BLOCK = 4096  # grid nodes drawn at a time; fixed so the random stream is query-independent
 
 
-def _check(name: str, value: float, lo: float, hi: float, lo_open: bool = False,
-           hi_open: bool = False) -> None:
-    """Raise ValueError naming the field and the allowed range."""
-    v = float(value)
-    ok = math.isfinite(v) and (v > lo if lo_open else v >= lo) and (v < hi if hi_open else v <= hi)
-    if not ok:
-        lb = "(" if lo_open else "["
-        rb = ")" if hi_open else "]"
-        raise ValueError(f"{name} = {value!r}: must be in {lb}{lo}, {hi}{rb}")
+_check = check_range
 
 
 class _GaussMarkovGrid:

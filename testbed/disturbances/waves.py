@@ -79,19 +79,14 @@ import math
 import numpy as np
 from scipy import integrate
 
+from ._validate import check_range
+
 G = 9.81          # m/s^2, standard gravity (rounded, as in params.yaml conventions)
 RHO_WATER = 1000.0  # kg/m^3, fresh canal water, models/roboat/params.yaml
 KELVIN_ANGLE = math.radians(35.26)  # rad, cusp-line wave direction vs ship track (Kelvin)
 
 
-def _check(name: str, value: float, lo: float, hi: float, lo_open: bool = False,
-           hi_open: bool = False) -> None:
-    v = float(value)
-    ok = math.isfinite(v) and (v > lo if lo_open else v >= lo) and (v < hi if hi_open else v <= hi)
-    if not ok:
-        lb = "(" if lo_open else "["
-        rb = ")" if hi_open else "]"
-        raise ValueError(f"{name} = {value!r}: must be in {lb}{lo}, {hi}{rb}")
+_check = check_range
 
 
 def wavenumber(omega, depth: float, g: float = G) -> np.ndarray:
