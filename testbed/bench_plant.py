@@ -6,12 +6,12 @@ to the load of a shared machine; the figure is the median over rounds.
 
 from __future__ import annotations
 
-import platform
 import time
 
 import mujoco
 import numpy as np
 
+from testbed.machine import machine_info
 from testbed.plant import Plant, PlantOptions
 from controllers.fossen import FossenParams
 from testbed.vessel_model import VesselParams
@@ -22,20 +22,6 @@ def _rate(model, data, steps: int) -> float:
     mujoco.mj_step(model, data, nstep=steps)
     return steps / (time.perf_counter() - t0)
 
-
-def machine_info() -> dict:
-    info = {"platform": platform.platform(), "python": platform.python_version(),
-            "processor": platform.processor() or platform.machine(), "mujoco": mujoco.__version__}
-    try:
-        for line in open("/proc/cpuinfo"):
-            if line.startswith("model name"):
-                info["cpu"] = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    import os
-    info["cpus"] = os.cpu_count()
-    return info
 
 
 def run(vessel_counts=(1, 3, 10), steps: int = 2000, rounds: int = 7, seed: int = 0) -> dict:

@@ -86,7 +86,6 @@ import ctypes.util
 import json
 import math
 import os
-import platform
 import subprocess
 import sys
 import time
@@ -883,22 +882,13 @@ def _render(mcap_path: Path, out_path: Path, *, camera, size, fps, speed, still_
 
 
 def _machine_info() -> dict:
-    import mujoco
+    from testbed.machine import machine_info
 
-    cpu = platform.processor()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
     try:
         load = os.getloadavg()
     except OSError:
         load = None
-    return {"cpu": cpu, "cpus": os.cpu_count(), "loadavg_at_start": load, "platform": platform.platform(),
-            "python": platform.python_version(), "mujoco": mujoco.__version__, "mujoco_gl": _backend()}
+    return {**machine_info(), "loadavg_at_start": load, "mujoco_gl": _backend()}
 
 
 def bench_render(mcap_path=None, seconds: float = 10, *, sizes=((640, 480), (1280, 720)),

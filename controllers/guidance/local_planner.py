@@ -601,19 +601,19 @@ class LocalPlanner:
         cands = self._candidates(p0, ref, ts)
         # a candidate that satisfies everything (speed, corridor, Euclidean separation) is a
         # valid plan: returned if the solver runs out of time
-        valid = None
         vcap = st.v_max * ts * math.cos(math.pi / st.speed_sides)
         V = _dirs(st.speed_sides)
-        for c in cands:
-            ok = np.max(np.diff(c, axis=0) @ V.T) <= vcap + 1e-7
-            ok = ok and not (np.any(c < blo - 1e-7) or np.any(c > bhi + 1e-7))
-            if st.v_min > 0:
-                ok = ok and np.min(np.linalg.norm(np.diff(c, axis=0), axis=1)) >= st.v_min * ts - 1e-7
-            if ok and n_pairs:
-                ok = bool(np.all(np.linalg.norm(c[ii] - qq, axis=1) >= dd - 1e-7))
-            if ok:
-                valid = c
-                break
+
+        def meets_all(c) -> bool:
+            """Speed, corridor and Euclidean separation to every pair."""
+            steps = np.diff(c, axis=0)
+            if np.max(steps @ V.T) > vcap + 1e-7 or np.any(c < blo - 1e-7) or np.any(c > bhi + 1e-7):
+                return False
+            if st.v_min > 0 and np.min(np.linalg.norm(steps, axis=1)) < st.v_min * ts - 1e-7:
+                return False
+            return not n_pairs or bool(np.all(np.linalg.norm(c[ii] - qq, axis=1) >= dd - 1e-7))
+
+        valid = next((c for c in cands if meets_all(c)), None)
         # obvious sides: where a candidate clears a pair through direction m*, only m* and its
         # side_window neighbours stay free (a restriction: the plan stays safe)
         possible_full = possible.copy()
@@ -638,13 +638,7 @@ class LocalPlanner:
         # the global reference itself (from the measured position): if it meets every
         # constraint, its cost is 0, the minimum of (8), so it is the optimum: no solve
         exact = np.vstack([p0, ref[1:]])
-        ok = np.max(np.diff(exact, axis=0) @ V.T) <= vcap + 1e-7
-        ok = ok and not (np.any(exact < blo - 1e-7) or np.any(exact > bhi + 1e-7))
-        if st.v_min > 0:
-            ok = ok and np.min(np.linalg.norm(np.diff(exact, axis=0), axis=1)) >= st.v_min * ts - 1e-7
-        if ok and n_pairs:
-            ok = bool(np.all(np.linalg.norm(exact[ii] - qq, axis=1) >= dd - 1e-7))
-        if ok:
+        if meets_all(exact):
             self.last_timing["rounds"] = 0
             return exact, Diagnostics(status="optimal (reference feasible)"), 0, n_pairs
 
