@@ -70,6 +70,7 @@ def closed_loop(name: str, params: FossenParams, steps: int = 200, settings: dic
     ch = IdealChannel()
     times: dict[str, list] = {}
     fails: dict[str, int] = {}
+    statuses: dict[str, dict] = {}
     ts = agents[0].controller.ts
     for k in range(steps):
         t = k * ts
@@ -81,11 +82,13 @@ def closed_loop(name: str, params: FossenParams, steps: int = 200, settings: dic
             for comp, d in o.diagnostics.items():
                 times.setdefault(comp, []).append(d.solve_time_s)
                 fails[comp] = fails.get(comp, 0) + int(bool(d.failed))
+                sc = statuses.setdefault(comp, {})
+                sc[str(d.status)] = sc.get(str(d.status), 0) + 1
         for vid, o in outs:
             ch.send(o.message, t)
             x[vid] = rk4_step(x[vid], o.u, params, ts, substeps=5)
     ctrl = agents[0].controller
-    return {"times": times, "fails": fails, "horizon": int(ctrl.horizon), "ts": float(ts),
+    return {"times": times, "fails": fails, "statuses": statuses, "horizon": int(ctrl.horizon), "ts": float(ts),
             "settings": _asdict(getattr(ctrl, "settings", None)),
             "milp_settings": _asdict(agents[0].local_planner.settings),
             "final_leader_xy": [float(v) for v in x["leader"][:2]]}
@@ -184,11 +187,21 @@ def run(json_path: str | os.PathLike | None = None, steps: int = 200) -> dict:
         t = res["times"]
         entry = {"available": True, **_stats(t.get(name, [])), "steps": steps, "vessels": 3,
                  "horizon": res["horizon"], "ts": res["ts"], "failed": res["fails"].get(name, 0),
-                 "settings": res["settings"]}
+                 "status_counts": res["statuses"].get(name, {}), "settings": res["settings"]}
         out[name] = entry
         milp_times += t.get("milp", [])
         milp_failed += res["fails"].get("milp", 0)
         milp_settings = res["milp_settings"]
+    # the NMPC's other solvers on the same run, side by side (the choice of the default)
+    out["nmpc_solvers"] = {}
+    for solver in ("ipopt", "fatrop"):
+        try:
+            res = closed_loop("nmpc", params, steps=steps, settings={"solver": solver})
+            out["nmpc_solvers"][solver] = {**_stats(res["times"].get("nmpc", [])),
+                                           "failed": res["fails"].get("nmpc", 0),
+                                           "status_counts": res["statuses"].get("nmpc", {})}
+        except Exception as exc:  # a missing solver plugin must not stop the benchmark
+            out["nmpc_solvers"][solver] = {"available": False, "error": repr(exc)}
     out["milp"] = {**_stats(milp_times), "failed": milp_failed, "settings": milp_settings,
                    "note": "pooled over the local planners of all vessels of the closed-loop runs"}
     out["milp_scaling"] = milp_scaling()

@@ -1,6 +1,7 @@
 """NMPC of eq. (17)-(23): thrust allocation inside one nonlinear optimal-control problem.
 
-Problem (multiple shooting, one RK4 step of the design model per ts, ``casadi_rk4``)::
+Problem (multiple shooting, one RK4 step of the design model per ts, ``casadi_rk4``; the
+default solver eliminates the states, see below)::
 
     min  sum_{i=1..Np} (eta_i - eta_d,i)' Q (eta_i - eta_d,i) + sum_{i=0..Np-1} u_i' R u_i
     s.t. x_0 = [eta_hat; nu_hat],  x_{i+1} = F(x_i, u_i),  u_min <= u_i <= u_max
@@ -18,27 +19,35 @@ A heading step from 3.0 to -3.0 rad therefore becomes a step from 3.0 to 2 pi - 
 Warm start: the previous solution shifted by one stage (last stage repeated), primal and
 dual (lam_g, lam_x) where the solver accepts them.
 
-Solver chosen by measurement. Closed loop on the design model, 10 m-radius circle at
-0.5 m/s, start 1 m off the path, 400 steps, Np = 10, ts = 0.5 s, default weights; wall
-time of one ``compute`` call (all Python/CasADi overhead included, perf_counter) on the
-2-core build machine, quiet (load ~2.7); in brackets the same under a load of ~5 from
-other jobs, where the wall-clock tail is preemption (the thread's CPU-time p99 stayed
-1.8 / 2.7 / 1.1 / 1.7 ms):
+Solver chosen by measurement (``NMPCSettings.solver``):
 
-    solver              median     p99               far-off start (8 m, 1.5 rad off)
-    fatrop ('auto')     1.32 ms    1.53 ms  (13.5)   converges; 6/160 solves fall back
-    ipopt (mumps)       1.98 ms    2.63 ms  (10.2)   converges; 0/160 fall back
-    sqpmethod + qrqp    0.75 ms    1.25 ms  (8.0)    diverges: 160/160 fail, solves 9-17 s
-    sqpmethod + osqp    1.10 ms    1.27 ms  (14.7)   diverges: 160/160 fail
+* ``gn_sqp`` (default, ``controllers.gn_sqp``): the same problem in single shooting (the
+  states eliminated by the RK4 rollout, 4 Np unknowns), a Gauss-Newton SQP whose dense
+  convex QPs DAQP solves, called through zero-copy CasADi function buffers. It reaches the
+  multiple-shooting ipopt optimum to 3e-8 N with a tight tolerance and to 6e-4 N with the
+  default one (``tests/test_nmpc.py::test_gn_sqp_reaches_the_ipopt_optimum``). Its
+  iteration budget (30) is what makes its time bounded: when it is reached the iterate is
+  applied (status "max_iter", 5 of 600 solves in the benchmark below).
+* ``ipopt`` (mumps) and ``fatrop`` on the multiple-shooting NLP below; ``sqpmethod_*``.
 
-fatrop (structure-exploiting interior point: a Riccati recursion over the stages) is the
-default: within 2x of the SQP variants in nominal tracking and inside the 2 ms goal, and,
-unlike them, robust from far-off starts (sqpmethod + qrqp with the exact and with a
-Gauss-Newton Hessian both stepped into NaN there). ipopt is the more robust but slower
-alternative. Its time goes mostly into evaluating the exact Hessian of the
-RK4 map (~25k SX instructions, ~0.13 ms per iteration); JIT-compiling it took 27 s at
-construction for ~15 % gain, so it is not used. ``NMPCSettings.solver`` selects the
-others. Reproduce: ``.venv/bin/python tests/_closed_loop.py nmpc_all 400``.
+``testbed bench controllers`` (3 vessels in formation, an object on the route, local
+planner on all vessels, 200 steps = 600 solves; one run, the solvers side by side, on
+the 2-core build machine while another job was running):
+
+    solver      median    p99       failures   (far-off start, 8 m and 1.5 rad off, 160 steps)
+    gn_sqp      1.10 ms   6.9 ms    0/600      0/160 fall back, settles in 5.5 s
+    ipopt       3.81 ms   11.7 ms   0/600      0/160, settles in 6.0 s
+    fatrop      2.08 ms   11.9 ms   3/600      6/160 fall back
+
+The hard solves are in the avoidance manoeuvre, where the plan changes from one period to
+the next. Gauss-Newton drops the curvature of the dynamics, so it converges linearly: a
+far-off start with a budget of 20 iterations instead of 30 cascaded (plans applied
+unconverged, then predictions diverging at high yaw rates: 8/160 fall back), so 30 it is.
+Earlier measurements of the multiple-shooting solvers (circle, quiet machine): fatrop
+1.32 / 1.53 ms, ipopt 1.98 / 2.63 ms median / p99; sqpmethod + qrqp or + osqp diverge
+from far-off starts (160/160 fail). ipopt's time goes mostly into the exact Hessian of
+the RK4 map (~25k SX instructions); JIT-compiling it took 27 s for ~15 % gain.
+Reproduce the circle figures: ``.venv/bin/python tests/_closed_loop.py nmpc_all 400``.
 
 The solver never raises to the caller: on a failed solve (or any exception) the shifted
 previous plan's next input is returned, clipped to the thruster limits, with
@@ -58,7 +67,7 @@ from controllers.fossen import FossenParams, casadi_rk4, rk4_step, wrap_angle
 from controllers.protocol import ForcedFailure
 from controllers.protocol import ControlOutput, Diagnostics, Observation
 
-_SOLVERS = ("fatrop", "ipopt", "sqpmethod_qrqp", "sqpmethod_osqp")
+_SOLVERS = ("gn_sqp", "fatrop", "ipopt", "sqpmethod_qrqp", "sqpmethod_osqp")
 
 
 def check_vector(owner: str, name: str, value, n: int, allow_zero: bool) -> tuple:
@@ -115,13 +124,20 @@ class NMPCSettings:
     """Factor on Q for the last stage eta(k+Np) (>= 0); 1 = the paper's plain sum."""
     rk4_substeps: int = 1
     """RK4 substeps per ts inside the prediction model (integer >= 1)."""
-    solver: str = "ipopt"
-    """NLP solver: one of 'fatrop', 'ipopt', 'sqpmethod_qrqp', 'sqpmethod_osqp'."""
-    max_iter: int = 200
-    """Iteration limit of the NLP solver (integer >= 1); hitting it counts as a failure.
+    solver: str = "gn_sqp"
+    """Solver: one of 'gn_sqp' (default: Gauss-Newton SQP in single shooting with DAQP,
+    ``controllers.gn_sqp``), 'fatrop', 'ipopt', 'sqpmethod_qrqp', 'sqpmethod_osqp'
+    (multiple shooting through ``casadi.nlpsol``)."""
+    max_iter: int | None = None
+    """Iteration limit (integer >= 1); None = the solver's default: 30 for gn_sqp, 200 for
+    the others. gn_sqp: reaching it applies the current iterate (an iteration budget, as
+    in real-time NMPC: the iterate meets the thrust bounds exactly and the velocity bounds
+    to 1e-3; status "max_iter", not a failure). Others: reaching it is a failure.
     A cold start 8 m off the path needed 134 fatrop iterations (measured); warm 4-10."""
-    tol: float = 1e-6
-    """Solver tolerance (> 0)."""
+    tol: float | None = None
+    """Tolerance (> 0); None = the solver's default. gn_sqp: 1e-2 N on the largest thrust
+    change of an iteration (0.05 % of the 20 N range, below any thruster's resolution);
+    others: 1e-6 (the NLP solver's own KKT tolerance)."""
 
     def __post_init__(self) -> None:
         own = "NMPCSettings"
@@ -134,6 +150,11 @@ class NMPCSettings:
         check_int(own, "rk4_substeps", self.rk4_substeps, 1)
         if self.solver not in _SOLVERS:
             raise ValueError(f"{own}.solver = {self.solver!r}: must be one of {list(_SOLVERS)}")
+        gn = self.solver == "gn_sqp"
+        if self.max_iter is None:
+            object.__setattr__(self, "max_iter", 30 if gn else 200)
+        if self.tol is None:
+            object.__setattr__(self, "tol", 1e-2 if gn else 1e-6)
         check_int(own, "max_iter", self.max_iter, 1)
         check_float(own, "tol", self.tol, 0.0)
 
@@ -183,6 +204,28 @@ class NMPC:
         w.append(xs[N])
         nlp = {"x": ca.vertcat(*w), "p": P, "f": J, "g": ca.vertcat(*g)}
 
+        nw = 10 * N + 6
+        lbw = np.full(nw, -np.inf)
+        ubw = np.full(nw, np.inf)
+        for i in range(N):
+            lbw[10 * i + 6: 10 * i + 10] = p.u_min
+            ubw[10 * i + 6: 10 * i + 10] = p.u_max
+            lbw[10 * (i + 1) + 3: 10 * (i + 1) + 6] = -np.asarray(s.nu_max)
+            ubw[10 * (i + 1) + 3: 10 * (i + 1) + 6] = np.asarray(s.nu_max)
+        self._lbw, self._ubw = lbw, ubw
+        self._ng = 6 * (N + 1)
+        self._zeros_g = np.zeros(self._ng)
+
+        self._sqp = None
+        if s.solver == "gn_sqp":
+            from controllers.gn_sqp import GaussNewtonSQP
+
+            q_stage = np.tile(np.asarray(s.q_diag, float), (N, 1))
+            q_stage[-1] *= s.terminal_weight
+            self._sqp = GaussNewtonSQP(F, N, q_stage, s.r_diag, p.u_min, p.u_max, s.nu_max,
+                                       max_iter=s.max_iter, tol=s.tol)
+            return
+
         if s.solver == "fatrop":
             opts = {"structure_detection": "auto", "equality": [True] * (6 * (N + 1)),
                     "expand": True, "print_time": False,
@@ -207,17 +250,6 @@ class NMPC:
                     "error_on_fail": False}
             self._solver = ca.nlpsol("nmpc", "sqpmethod", nlp, opts)
 
-        nw = 10 * N + 6
-        lbw = np.full(nw, -np.inf)
-        ubw = np.full(nw, np.inf)
-        for i in range(N):
-            lbw[10 * i + 6: 10 * i + 10] = p.u_min
-            ubw[10 * i + 6: 10 * i + 10] = p.u_max
-            lbw[10 * (i + 1) + 3: 10 * (i + 1) + 6] = -np.asarray(s.nu_max)
-            ubw[10 * (i + 1) + 3: 10 * (i + 1) + 6] = np.asarray(s.nu_max)
-        self._lbw, self._ubw = lbw, ubw
-        self._ng = 6 * (N + 1)
-        self._zeros_g = np.zeros(self._ng)
 
     def reset(self) -> None:
         """Forget the previous plan (warm start and fallback)."""
@@ -294,20 +326,34 @@ class NMPC:
                 w0[0:6] = x0
                 lam_g0, lam_x0 = self._lam_g, self._lam_x
 
-            sol = self._solver(x0=w0, p=pvec, lbx=self._lbw, ubx=self._ubw,
-                               lbg=self._zeros_g, ubg=self._zeros_g,
-                               lam_g0=lam_g0, lam_x0=lam_x0)
-            stats = self._solver.stats()
-            iterations = int(stats.get("iter_count", 0) or 0)
-            status = str(stats.get("return_status", "unknown"))
-            w = np.asarray(sol["x"]).ravel()
-            if not stats.get("success", False) or not np.all(np.isfinite(w)):
+            if self._sqp is not None:
+                U0 = (np.stack([w0[10 * i + 6: 10 * i + 10] for i in range(N)])
+                      if self._w is not None else np.zeros((N, 4)))
+                res = self._sqp.solve(x0, ref[1:], U0)
+                iterations, status = res.iterations, res.status
+                ok = res.success or res.status == "max_iter"
+                w = np.empty(10 * N + 6)
+                for i in range(N):
+                    w[10 * i: 10 * i + 6] = res.X[i]
+                    w[10 * i + 6: 10 * i + 10] = res.U[i]
+                w[10 * N:] = res.X[N]
+                lam_g, lam_x = np.zeros(self._ng), np.zeros(10 * N + 6)
+            else:
+                sol = self._solver(x0=w0, p=pvec, lbx=self._lbw, ubx=self._ubw,
+                                   lbg=self._zeros_g, ubg=self._zeros_g,
+                                   lam_g0=lam_g0, lam_x0=lam_x0)
+                stats = self._solver.stats()
+                iterations = int(stats.get("iter_count", 0) or 0)
+                status = str(stats.get("return_status", "unknown"))
+                w = np.asarray(sol["x"]).ravel()
+                ok = bool(stats.get("success", False))
+                lam_g = np.asarray(sol["lam_g"]).ravel()
+                lam_x = np.asarray(sol["lam_x"]).ravel()
+            if not ok or not np.all(np.isfinite(w)):
                 return self._fallback(t0, status, iterations)
         except Exception as exc:  # the controller never raises to the caller
             return self._fallback(t0, f"exception: {type(exc).__name__}: {exc}", iterations)
 
-        lam_g = np.asarray(sol["lam_g"]).ravel()
-        lam_x = np.asarray(sol["lam_x"]).ravel()
         U = np.stack([w[10 * i + 6: 10 * i + 10] for i in range(N)])
         X = np.stack([w[10 * i: 10 * i + 6] for i in range(N + 1)])
         # shifted warm start for the next call

@@ -98,7 +98,8 @@ def test_non_finite_input_does_not_raise():
 
 
 def test_v_min_with_binaries_and_heading_eq12():
-    st = LocalPlannerSettings(v_min=0.4, v_max=1.5)
+    # heading_max_turn = pi: eq. (12) exactly (this plan steps back and forth)
+    st = LocalPlannerSettings(v_min=0.4, v_max=1.5, heading_max_turn=math.pi)
     lp = LocalPlanner(st)
     ref = np.column_stack([np.zeros(11), np.zeros(11), np.zeros(11)])   # "stay here"
     plan = lp.plan(np.zeros(2), ref, TS, [], None)
@@ -260,3 +261,43 @@ def test_escalation_never_deadlocks():
     assert names[:2] == ["hold", "hold"]
     assert names[2] in ("vessels_only", "global_clipped")
     assert np.linalg.norm(plan.positions[-1]) > 1.0   # progress
+
+
+def test_reversing_step_keeps_heading_eq12_otherwise():
+    from controllers.guidance.local_planner import headings_from_positions
+
+    # forward (north) 3 steps, a 60 deg turn, then a step backwards (south-west-ish)
+    pos = np.array([[0, 0], [0.5, 0], [1.0, 0], [1.5, 0], [1.75, 0.433], [1.25, 0.433]])
+    held = headings_from_positions(pos, 0.0, 0.02, max_turn=math.pi / 2)
+    exact = headings_from_positions(pos, 0.0, 0.02, max_turn=math.pi)
+    np.testing.assert_allclose(held[:5], [0, 0, 0, 0, math.pi / 3], atol=1e-3)  # eq. (12)
+    assert abs(held[5] - math.pi / 3) < 1e-3          # the backward step keeps the heading
+    assert abs(math.cos(exact[5] - math.pi)) > 0.999  # eq. (12) exactly: turned round
+    # the planner applies the default pi/2
+    assert LocalPlannerSettings().heading_max_turn == pytest.approx(math.pi / 2)
+
+
+def test_smoothing_weight_option_smooths_and_stays_safe():
+    from controllers.guidance.local_planner import _norm_dirs, _second_diff_norm
+
+    ref, obj, others = _hard_problem()
+    rough = LocalPlanner(LocalPlannerSettings()).plan(np.zeros(2), ref, TS, others, obj)
+    smooth = LocalPlanner(LocalPlannerSettings(smoothing_weight=0.2)).plan(np.zeros(2), ref, TS,
+                                                                           others, obj)
+    ND = _norm_dirs("octagon")
+    for plan in (rough, smooth):
+        assert not plan.diagnostics.failed
+        d_obj = np.min(np.linalg.norm(plan.positions[1:, None, :] - obj[None, :, :2], axis=2))
+        assert d_obj >= 1.5 - TOL
+    assert (_second_diff_norm(smooth.positions, ND).sum()
+            <= _second_diff_norm(rough.positions, ND).sum() + 1e-6)
+
+
+@pytest.mark.parametrize("kwargs, field", [
+    ({"heading_max_turn": 0.0}, "heading_max_turn"),
+    ({"heading_max_turn": 3.5}, "heading_max_turn"),
+    ({"smoothing_weight": -0.1}, "smoothing_weight"),
+])
+def test_new_settings_validation(kwargs, field):
+    with pytest.raises(ValueError, match=field):
+        LocalPlannerSettings(**kwargs)

@@ -109,3 +109,38 @@ def test_settings_validation(field, value):
 def test_settings_from_yaml_lists():
     s = NMPCSettings(q_diag=[2, 2, 1], r_diag=[0.01, 0.01, 0.01, 0.01])
     assert s.q_diag == (2.0, 2.0, 1.0) and len(s.r_diag) == 4
+
+
+def test_gn_sqp_reaches_the_ipopt_optimum():
+    """gn_sqp (single shooting, Gauss-Newton, DAQP) solves the same problem as the
+    multiple-shooting NLP: on random states near a circle it lands on ipopt's optimum.
+    Measured (8 seeds): tight tolerance |du0| <= 3e-8 N, plans 3e-9 m apart; the default
+    tolerance (1e-2 N on the step) |du0| <= 6.2e-4 N."""
+    from _closed_loop import circle
+
+    rng = np.random.default_rng(1)
+    ip = NMPC(PARAMS, NMPCSettings(solver="ipopt", tol=1e-9))
+    tight = NMPC(PARAMS, NMPCSettings(tol=1e-7, max_iter=300))
+    default = NMPC(PARAMS, NMPCSettings())
+    for _ in range(6):
+        t = rng.uniform(0, 100)
+        ref = reference(circle, t, 10, 0.5)
+        x = np.concatenate([ref[0] + rng.normal(0, [0.5, 0.5, 0.3]),
+                            rng.normal(0, [0.2, 0.1, 0.1]) + [0.5, 0.0, 0.05]])
+        obs = Observation(t, x[:3], x[3:])
+        outs = []
+        for c in (ip, tight, default):
+            c.reset()
+            outs.append(c.compute(obs, ref))
+        assert not any(o.diagnostics.failed for o in outs)
+        assert outs[1].diagnostics.status == "converged"
+        np.testing.assert_allclose(outs[1].u, outs[0].u, atol=1e-5)
+        np.testing.assert_allclose(outs[1].predicted_eta, outs[0].predicted_eta, atol=1e-6)
+        np.testing.assert_allclose(outs[2].u, outs[0].u, atol=5e-3)
+
+
+def test_gn_sqp_settings_defaults_per_solver():
+    gn, ip = NMPCSettings(), NMPCSettings(solver="ipopt")
+    assert gn.solver == "gn_sqp" and gn.max_iter == 30 and gn.tol == 1e-2
+    assert ip.max_iter == 200 and ip.tol == 1e-6
+    assert NMPCSettings(max_iter=5).max_iter == 5

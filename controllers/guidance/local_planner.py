@@ -207,6 +207,15 @@ class LocalPlannerSettings:
     """Pass the best feasible of (shifted previous plan, clipped global reference) to HiGHS."""
     heading_min_step: float = 0.02
     """Planned steps shorter than this hold the previous heading, m (>= 0)."""
+    heading_max_turn: float = 1.5707963267948966
+    """Planned steps whose direction turns by more than this (rad, in (0, pi]) from the
+    heading held so far keep that heading in eq. (12): the vessel (fully actuated) backs or
+    crabs along it instead of turning round for one sample. pi = eq. (12) exactly. Default
+    pi/2: a step pointing backwards. Measured in ``testbed bench controllers`` (NMPC, the
+    followers passing the object): with pi the plans' back-and-forth steps turned into
+    heading references jumping by pi, and the followers spun at the 1 rad/s bound for ~20 s
+    (one full extra turn); with pi/2 the samples at |r| > 0.9 rad/s fell from 95 to 38 of 600
+    and the NMPC's iterations p99 from 51 to 14 (ipopt)."""
     fallback: str = "previous_slow"
     """Without a feasible plan: "previous_slow", "hold" or "global_clipped"."""
     fallback_speed_factor: float = 0.5
@@ -215,6 +224,15 @@ class LocalPlannerSettings:
     """HiGHS threads, in [1, 64]."""
     terminal_weight: float = 1.0
     """Weight of the last step's tracking error relative to the others (>= 0)."""
+    smoothing_weight: float = 0.0
+    """Weight (>= 0; 0 = eq. 8 exactly, the default) of an added term
+    sum_i ||p(k+i+1) - 2 p(k+i) + p(k+i-1)|| (same polygon norm, i = 1..Np-1, p(k) the
+    measured position). Eq. (8) alone is degenerate around an object: many plans cost the
+    same and the LP vertex HiGHS returns can zig-zag (seen in ``testbed bench controllers``:
+    consecutive planned steps turning by up to pi). A small weight (0.2) picks the smooth
+    plan among near-equal ones; the reversing-step hold of ``heading_max_turn`` already
+    removes the worst effect of the zig-zags on the heading reference, so it is off by
+    default to keep eq. (8) as published."""
     lazy: bool = True
     """Lazy constraint generation: start with the separation pairs near the reference and the
     warm-start plans, add the pairs the plan violates (Euclidean) and re-solve. The result
@@ -252,10 +270,12 @@ class LocalPlannerSettings:
         if not isinstance(self.warm_start, (bool, np.bool_)):
             raise ValueError(f"LocalPlannerSettings.warm_start = {self.warm_start!r}: must be true or false")
         coerce_float(self, "heading_min_step", 0.0)
+        coerce_float(self, "heading_max_turn", 0.0, math.pi, lo_open=True)
         check_choice(self, "fallback", ("previous_slow", "hold", "global_clipped"))
         coerce_float(self, "fallback_speed_factor", 0.0, 1.0)
         coerce_int(self, "threads", 1, 64)
         coerce_float(self, "terminal_weight", 0.0)
+        coerce_float(self, "smoothing_weight", 0.0)
         coerce_float(self, "max_deviation", 0.0, None, lo_open=True)
         if not isinstance(self.lazy, (bool, np.bool_)):
             raise ValueError(f"LocalPlannerSettings.lazy = {self.lazy!r}: must be true or false")
@@ -341,15 +361,26 @@ def _norm_dirs(name: str) -> np.ndarray:
     return _dirs(8)
 
 
-def headings_from_positions(pos: np.ndarray, psi_seed: float, min_step: float) -> np.ndarray:
-    """Eq. (12) with the tiny-step hold; psi(0) = psi(1); unwrapped near psi_seed."""
+def _second_diff_norm(pos: np.ndarray, ND: np.ndarray) -> np.ndarray:
+    """Polygon norm of p_{i+1} - 2 p_i + p_{i-1}, i = 1..N-1 (pos rows 0..N, row 0 measured)."""
+    d2 = pos[2:] - 2 * pos[1:-1] + pos[:-2]
+    return np.max(d2 @ ND.T, axis=1)
+
+
+def headings_from_positions(pos: np.ndarray, psi_seed: float, min_step: float,
+                            max_turn: float = math.pi) -> np.ndarray:
+    """Eq. (12) with the tiny-step hold and the reversing-step hold; psi(0) = psi(1);
+    unwrapped near psi_seed. A step whose direction turns by more than max_turn from the
+    heading held so far keeps that heading (the vessel backs or crabs along it)."""
     n = len(pos)
     psi = np.empty(n)
     prev = psi_seed
     d = np.diff(pos, axis=0)
     for i in range(1, n):
         if math.hypot(d[i - 1, 0], d[i - 1, 1]) > max(min_step, 1e-9):
-            prev = math.atan2(d[i - 1, 1], d[i - 1, 0])
+            cand = math.atan2(d[i - 1, 1], d[i - 1, 0])
+            if abs(math.remainder(cand - prev, 2 * math.pi)) <= max_turn + 1e-12:
+                prev = cand
         psi[i] = prev
     psi[0] = psi[1] if n > 1 else psi_seed
     if n > 2:
@@ -471,7 +502,8 @@ class LocalPlanner:
 
     # --- internals ------------------------------------------------------------------------------
     def _finish(self, pos, psi_seed, diag, t0, nb, npairs) -> LocalPlan:
-        psi = headings_from_positions(pos, psi_seed, self.settings.heading_min_step)
+        psi = headings_from_positions(pos, psi_seed, self.settings.heading_min_step,
+                                      self.settings.heading_max_turn)
         self._prev = pos.copy()
         diag.solve_time_s = time.perf_counter() - t0
         return LocalPlan(pos, np.column_stack([pos, psi]), diag, nb, npairs)
@@ -721,7 +753,9 @@ class LocalPlanner:
         S = _dirs(st.separation_sides)
         nx = 2 * N
         e0 = nx
-        ncols = nx + N
+        a0 = nx + N                            # smoothing epigraph columns a_1 .. a_{N-1}
+        Na = N - 1 if (st.smoothing_weight > 0 and N >= 2) else 0
+        ncols = nx + N + Na
         # binaries of the separation pairs: one per possible direction
         pk, pm = np.nonzero(poss)              # pair index (local), direction
         nb_sep = len(pk)
@@ -733,9 +767,10 @@ class LocalPlanner:
         cost = np.zeros(ntot)
         w = np.ones(N); w[-1] = st.terminal_weight
         cost[e0:e0 + N] = w
+        cost[a0:a0 + Na] = st.smoothing_weight
         inf = highspy.kHighsInf
-        lo = np.concatenate([blo[1:].ravel(), np.zeros(N), np.zeros(ntot - ncols)])
-        hi = np.concatenate([bhi[1:].ravel(), np.full(N, inf), np.ones(ntot - ncols)])
+        lo = np.concatenate([blo[1:].ravel(), np.zeros(N + Na), np.zeros(ntot - ncols)])
+        hi = np.concatenate([bhi[1:].ravel(), np.full(N + Na, inf), np.ones(ntot - ncols)])
         integ = np.zeros(ntot, dtype=np.int32)
         integ[ncols:] = 1
 
@@ -748,6 +783,19 @@ class LocalPlanner:
         blocks.append((np.column_stack([cxs[rI], cys[rI], e0 + rI]),
                        np.column_stack([ND[rM, 0], ND[rM, 1], np.ones(len(rI))]),
                        np.einsum("ij,ij->i", ND[rM], ref[1:][rI]), np.full(len(rI), inf)))
+        # smoothing epigraph: a_i >= n.(p_{i+1} - 2 p_i + p_{i-1}), i = 1..N-1, p_0 = measured
+        if Na:
+            rI = np.repeat(np.arange(1, N), K); rM = np.tile(np.arange(K), N - 1)
+            nd = ND[rM]
+            first = rI == 1
+            # columns: p_{i+1} = cxs[i], p_i = cxs[i-1], p_{i-1} = cxs[i-2] (absent for i = 1)
+            c_prev = np.where(first, cxs[rI], cxs[np.maximum(rI - 2, 0)])
+            c_prevy = np.where(first, cys[rI], cys[np.maximum(rI - 2, 0)])
+            v_prev = np.where(first[:, None], 0.0, -nd)   # i = 1: a zero coefficient on p_2
+            blocks.append((np.column_stack([a0 + rI - 1, cxs[rI], cys[rI], cxs[rI - 1], cys[rI - 1],
+                                            c_prev, c_prevy]),
+                           np.column_stack([np.ones(len(rI)), -nd, 2 * nd, v_prev]),
+                           np.where(first, nd @ p0, 0.0), np.full(len(rI), inf)))
         # speed upper bound (inscribed polygon)
         V = _dirs(st.speed_sides)
         vcap = st.v_max * ts * math.cos(math.pi / st.speed_sides)
@@ -807,7 +855,7 @@ class LocalPlanner:
 
         if st.warm_start and nb > 0:
             sol = self._warm_vector(p0, ref, ts, blo, bhi, ii, qq, dd, S, poss, pk, pm, ncols, lowc0, Kl,
-                                    ntot, cands, vcap, V)
+                                    ntot, cands, vcap, V, a0, Na)
             if sol is not None:
                 self.last_timing["warm_status"] = str(h.setSolution(ntot, np.arange(ntot, dtype=np.int32), sol))
 
@@ -850,7 +898,7 @@ class LocalPlanner:
         return np.vstack([p0, x[:nx].reshape(N, 2)]), status_s, iters, nb
 
     def _warm_vector(self, p0, ref, ts, blo, bhi, ii, qq, dd, S, poss, pk, pm, ncols, lowc0, Kl, ntot,
-                     cands, vcap, V):
+                     cands, vcap, V, a0=0, Na=0):
         """Full solution vector of the best feasible warm-start candidate (None if none)."""
         st = self.settings
         N = len(ref) - 1
@@ -869,6 +917,8 @@ class LocalPlanner:
             if len(ii) and not ((sep >= dd[:, None] + 1e-7) & poss).any(axis=1).all():
                 continue
             cost = float(w @ np.max((ref[1:] - c[1:]) @ ND.T, axis=1))
+            if Na:
+                cost += st.smoothing_weight * float(np.sum(_second_diff_norm(c, ND)))
             if cost < best_cost:
                 best, best_cost, best_sep = c, cost, sep
         if best is None:
@@ -876,6 +926,8 @@ class LocalPlanner:
         x = np.zeros(ntot)
         x[:2 * N] = best[1:].ravel()
         x[2 * N:3 * N] = np.max((ref[1:] - best[1:]) @ ND.T, axis=1)
+        if Na:
+            x[a0:a0 + Na] = _second_diff_norm(best, ND)
         if len(ii):
             val = np.where(poss, best_sep, -np.inf)
             choice = np.argmax(val, axis=1)          # direction chosen per pair
