@@ -38,11 +38,14 @@ def replay(
     plant: str = typer.Option("nominal", "--plant", help="Plant fidelity: nominal or field."),
     seed: int = typer.Option(0, "--seed", help="Seed of the field plant's disturbances."),
     initial: str = typer.Option("0,0,0,0,0,0", "--initial", help="x,y,psi,u,v,r (NED, SI)."),
-    out: Path = typer.Option(..., "--out", help="Output CSV t,x,y,psi,u,v,r."),
+    out: Path = typer.Option(..., "--out", help="Output CSV t,x,y,psi,u,v,r (or an MCAP run log if it ends in .mcap)."),
     physics_dt: Optional[float] = typer.Option(None, "--physics-dt", help="Physics step, s (default: plant default)."),
+    field_effects: Optional[str] = typer.Option(None, "--field-effects", help="With --plant field: the preset's effects to switch on, a subset of current,wind,thrusters (default all)."),
+    with_thrust: bool = typer.Option(False, "--with-thrust", help="CSV output: add columns u1..u4 (the input of testbed identify)."),
 ) -> None:
     """Open-loop replay of a thrust sequence on the plant."""
-    from testbed.replay import InputError, read_thrust_csv, replay as run_replay, write_state_csv
+    from testbed.replay import (InputError, read_thrust_csv, replay as run_replay, write_state_csv,
+                                write_state_mcap)
 
     try:
         try:
@@ -53,12 +56,112 @@ def replay(
             raise InputError(f"--initial {initial!r}: expected 6 numbers x,y,psi,u,v,r")
         if physics_dt is not None and not physics_dt > 0:
             raise InputError(f"--physics-dt {physics_dt}: must be > 0 s")
+        effects = None
+        if field_effects is not None:
+            effects = tuple(e.strip() for e in field_effects.split(",") if e.strip())
         times, u = read_thrust_csv(thrust)
-        rows = run_replay(times, u, duration, dt, plant, init, timestep=physics_dt, seed=seed)
+        rows, u_out = run_replay(times, u, duration, dt, plant, init, timestep=physics_dt, seed=seed,
+                                 effects=effects, return_thrust=True)
     except InputError as exc:
         _fail(str(exc))
-    write_state_csv(rows, out)
+    if out.suffix.lower() == ".mcap":
+        write_state_mcap(rows, u_out, out, {"thrust_file": str(thrust), "plant": plant, "seed": seed,
+                                            "field_effects": field_effects or ("all" if plant == "field" else "")})
+    else:
+        write_state_csv(rows, out, u_out if with_thrust else None)
     typer.echo(f"wrote {out} ({len(rows)} rows)")
+
+
+@app.command()
+def excite(
+    out: Path = typer.Option(..., "--out", help="Output thrust CSV t,u1,u2,u3,u4 (the input of testbed replay --thrust)."),
+    duration: float = typer.Option(300.0, "--duration", help="Length, s."),
+    kind: str = typer.Option("multisine", "--kind", help="multisine or prbs."),
+    seed: int = typer.Option(0, "--seed", help="Seed (phases of the multisine, shifts of the PRBS)."),
+    amplitude: Optional[float] = typer.Option(None, "--amplitude", help="Largest thruster peak as a fraction of the thrust limit (default 0.3 multisine, 0.2 prbs)."),
+    dt: float = typer.Option(0.1, "--dt", help="Row interval, s (use the replay's --dt)."),
+    band: str = typer.Option("0.01,0.5", "--band", help="Multisine band f_min,f_max, Hz."),
+    clock: float = typer.Option(1.0, "--clock", help="PRBS bit time, s."),
+    model: str = typer.Option("roboat", "--model", help="Vessel model folder (thrust limits, geometry)."),
+) -> None:
+    """Excitation for identification runs: multisine or PRBS per thruster, seeded, within the thrust limits."""
+    from testbed.excitation import ExcitationError, excitation, write_thrust_csv
+
+    try:
+        try:
+            f_min, f_max = (float(x) for x in band.split(","))
+        except ValueError:
+            raise ExcitationError(f"--band {band!r}: expected f_min,f_max in Hz") from None
+        times, u = excitation(kind, duration, seed, dt, amplitude, model, f_min=f_min, f_max=f_max, clock=clock)
+    except (ExcitationError, FileNotFoundError) as exc:
+        _fail(str(exc))
+    write_thrust_csv(times, u, out)
+    typer.echo(f"wrote {out} ({len(times)} rows, {kind}, seed {seed}, peak {abs(u).max():.2f} N)")
+
+
+@app.command()
+def identify(
+    log: Path = typer.Argument(..., help="MCAP from testbed run/replay, or CSV t,x,y,psi,u1,u2,u3,u4[,u,v,r]."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Output folder (default <log dir>/identify_<log name>)."),
+    vessel: Optional[str] = typer.Option(None, "--vessel", help="MCAP with several vessels: which one (default the first)."),
+    options: Optional[str] = typer.Option(None, "--options", help="Extra parameters: quadratic,thrust-gain."),
+    output_error: bool = typer.Option(False, "--output-error", help="Refine by output error (simulation); its interval then is the reported one."),
+    bootstrap: int = typer.Option(200, "--bootstrap", help="Moving-block bootstrap resamples of the LS interval (0: none)."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the bootstrap."),
+    window: Optional[float] = typer.Option(None, "--window", help="Differentiator window, s (default: chosen from the log's noise)."),
+    segment: float = typer.Option(10.0, "--segment", help="Output-error segment length, s."),
+) -> None:
+    """Fit the 3-DOF design model to a log: params.json, estimate.json and report.md."""
+    from testbed.identify import DiffSettings, IdentifyError, identify as run_identify, load_log, parse_options
+    from testbed.identify_report import write_outputs
+
+    try:
+        opts = parse_options(options)
+        if bootstrap < 0:
+            raise IdentifyError(f"--bootstrap {bootstrap}: must be >= 0")
+        if window is not None and not window > 0:
+            raise IdentifyError(f"--window {window}: must be > 0 s")
+        if not segment > 0:
+            raise IdentifyError(f"--segment {segment}: must be > 0 s")
+        data = load_log(log, vessel, opts)
+        res = run_identify(data, opts, output_error, bootstrap, seed,
+                           None if window is None else DiffSettings(window), segment)
+    except IdentifyError as exc:
+        _fail(str(exc))
+    out_dir = out or log.parent / f"identify_{log.stem}"
+    if data.note:
+        typer.echo(f"{log}: {data.note}")
+    if res.settings.get("warning"):
+        typer.echo(f"warning: {res.settings['warning']}")
+    fin = res.final
+    for i, n in enumerate(fin.names):
+        typer.echo(f"  {n:>4} = {fin.theta[i]:10.5g}  [{fin.lo[i]:.5g}, {fin.hi[i]:.5g}]")
+    v = res.validation["reinitialised"]
+    typer.echo(f"held back: RMSE position {v['rmse_position_m']:.3g} m, heading {v['rmse_psi_rad']:.3g} rad "
+               f"(re-initialised every {v['every_s']:g} s); estimator {fin.method}")
+    write_outputs(res, out_dir)
+    typer.echo(f"wrote {out_dir}")
+
+
+@app.command("identify-study")
+def identify_study(
+    out: Path = typer.Option(Path("out/identify_study"), "--out", help="Output folder (report.md, study.json, fits, S3 runs)."),
+    seeds: int = typer.Option(20, "--seeds", help="Noise seeds of the coverage check."),
+    excitation_seed: int = typer.Option(0, "--excitation-seed", help="Excitation (and field disturbance) seed of the nominal and field runs."),
+    duration: float = typer.Option(300.0, "--duration", help="Excitation length, s."),
+    workers: int = typer.Option(2, "--workers", help="Worker processes for the seeds and the S3 runs."),
+    bootstrap: int = typer.Option(200, "--bootstrap", help="LS bootstrap resamples."),
+    no_s3: bool = typer.Option(False, "--no-s3", help="Skip the S3 runs."),
+    s3_duration: Optional[float] = typer.Option(None, "--s3-duration", help="Override S3's duration, s (default: the scenario's)."),
+) -> None:
+    """Identification study: nominal recovery, noisy coverage, field bias per effect, S3 KPI change."""
+    from testbed.identify_study import run_study
+
+    if seeds < 1 or workers < 1 or duration <= 0 or bootstrap < 0:
+        _fail("--seeds and --workers must be >= 1, --duration > 0, --bootstrap >= 0")
+    report = run_study(out, seeds, excitation_seed, duration, workers, bootstrap, not no_s3, s3_duration,
+                       echo=typer.echo)
+    typer.echo(f"wrote {report}")
 
 
 @bench_app.command("plant")
@@ -91,7 +194,12 @@ def bench_controllers(json_file: Optional[Path] = typer.Option(None, "--json", h
     res = bench.run()
     for k in ("nmpc", "flmpc", "milp", "pi"):
         if k in res:
-            typer.echo(f"{k:>6}: median {res[k]['median_ms']:8.3f} ms   p99 {res[k]['p99_ms']:8.3f} ms")
+            typer.echo(f"{k:>6}: median {res[k]['median_ms']:8.3f} ms   p99 {res[k]['p99_ms']:8.3f} ms"
+                       + (f"   failed {res[k]['failed']}" if "failed" in res[k] else ""))
+    for solver, r in res.get("nmpc_solvers", {}).items():
+        if r.get("median_ms") is not None:
+            typer.echo(f"  nmpc with {solver}: median {r['median_ms']:8.3f} ms   p99 {r['p99_ms']:8.3f} ms"
+                       f"   failed {r['failed']}")
     for row in res.get("milp_scaling", []):
         typer.echo(f"  milp points={row['points']:>3} horizon={row['horizon']:>3}: "
                    f"median {row['median_ms']:8.2f} ms  p99 {row['p99_ms']:8.2f} ms")

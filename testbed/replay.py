@@ -6,7 +6,9 @@ thrust (a shorter physics step when a change falls inside one), so the result do
 depend on how the change times align with the physics step.
 
 Output CSV: header ``t,x,y,psi,u,v,r`` (NED, psi unwrapped), one row per output interval
-from t = 0.
+from t = 0; with ``--with-thrust`` also ``u1..u4`` (the thrust acting from the row's t to the
+next row's: the input of ``testbed identify``). An output name ending in ``.mcap`` writes
+an MCAP run log instead (``/roboat/state``, ``/roboat/thrust`` as ``testbed run`` logs them).
 """
 
 from __future__ import annotations
@@ -77,14 +79,25 @@ def read_thrust_csv(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     return data[:, 0], data[:, 1:]
 
 
-def _field_environment(seed: int):
-    """(ThrusterSettings, Environment) of the field preset for one open-water vessel."""
+FIELD_EFFECTS = ("current", "wind", "thrusters")
+"""Components of the field preset that act on an open-water replay (testbed/environment.py
+FIELD_PRESET; the preset's sensors do not change the true state a replay writes)."""
+
+
+def _field_environment(seed: int, effects=None):
+    """(ThrusterSettings, Environment) of the field preset for one open-water vessel.
+
+    ``effects``: the subset of FIELD_EFFECTS to switch on (None: all of them, the preset)."""
     from types import SimpleNamespace
 
     from testbed.canal_map import empty_map
     from testbed.environment import FIELD_PRESET, build_environment
 
-    preset = {k: v for k, v in FIELD_PRESET.items() if k in ("current", "wind", "thrusters")}
+    effects = FIELD_EFFECTS if effects is None else tuple(effects)
+    bad = [e for e in effects if e not in FIELD_EFFECTS]
+    if bad:
+        raise InputError(f"--field-effects: unknown effect(s) {','.join(bad)}; allowed {','.join(FIELD_EFFECTS)}")
+    preset = {k: (v if k in effects else None) for k, v in FIELD_PRESET.items() if k in FIELD_EFFECTS}
     spec = SimpleNamespace(fidelity="nominal", quadratic_damping=False, disturbance_period=0.1,
                            thruster_faults=[], solver_faults=[], waves=None, bank=None, sensors=None,
                            comm=None, **preset)
@@ -95,8 +108,12 @@ def _field_environment(seed: int):
 
 def replay(times: np.ndarray, thrust: np.ndarray, duration: float, dt_out: float = 0.1,
            plant: str = "nominal", initial=(0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
-           timestep: float | None = None, seed: int = 0) -> np.ndarray:
-    """Rows [t, x, y, psi, u, v, r] at every output interval from 0 to duration."""
+           timestep: float | None = None, seed: int = 0, effects=None, return_thrust: bool = False):
+    """Rows [t, x, y, psi, u, v, r] at every output interval from 0 to duration.
+
+    ``effects``: with ``plant="field"``, the field-preset components to switch on (default
+    all; see FIELD_EFFECTS). ``return_thrust``: also return (rows, thrust) with thrust[k] the
+    command in effect from output time t_k on (after a change at t_k)."""
     if plant not in PLANTS:
         raise InputError(f"--plant {plant!r}: allowed values {', '.join(PLANTS)}")
     if not (duration > 0 and math.isfinite(duration)):
@@ -108,7 +125,9 @@ def replay(times: np.ndarray, thrust: np.ndarray, duration: float, dt_out: float
         raise InputError(f"--initial: expected 6 finite numbers x,y,psi,u,v,r, got {initial}")
     env, thr = None, None
     if plant == "field":
-        thr, env = _field_environment(seed)
+        thr, env = _field_environment(seed, effects)
+    elif effects is not None:
+        raise InputError("--field-effects needs --plant field")
     opts = PlantOptions(thrusters=thr) if timestep is None else PlantOptions(timestep=timestep, thrusters=thr)
     pl = Plant([("roboat", VesselParams.load())], options=opts)
     pl.reset({"roboat": (initial[:3], initial[3:])})
@@ -124,6 +143,7 @@ def replay(times: np.ndarray, thrust: np.ndarray, duration: float, dt_out: float
     changes = times[times > 0]
     events = sorted(set(np.round(np.concatenate([t_out, changes[changes < duration]]), 12)))
     out = np.empty((n_out, 7))
+    u_out = np.empty((n_out, thrust.shape[1]))
     k_out = 0
     seg = np.searchsorted(times, 0.0, side="right") - 1
     for t_ev in events:
@@ -135,21 +155,49 @@ def replay(times: np.ndarray, thrust: np.ndarray, duration: float, dt_out: float
         if k_out < n_out and abs(t_ev - t_out[k_out]) < 1e-9:
             eta, nu = pl.vessel_state("roboat")
             out[k_out] = (t_out[k_out], *eta, *nu)
+            u_out[k_out] = thrust[seg]
             k_out += 1
-    return out
+    return (out, u_out) if return_thrust else out
 
 
-def write_state_csv(rows: np.ndarray, path: str | Path) -> None:
-    """Write atomically: a temporary file renamed into place, so no half-written output."""
+def write_state_csv(rows: np.ndarray, path: str | Path, thrust: np.ndarray | None = None) -> None:
+    """Write atomically: a temporary file renamed into place, so no half-written output.
+
+    ``thrust`` (K, 4): also write columns u1..u4, the thrust acting from each row's t to the
+    next (the input format of ``testbed identify``)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
     try:
         with os.fdopen(fd, "w", newline="") as fh:
             w = csv.writer(fh)
-            w.writerow(STATE_COLUMNS)
-            for r in rows:
-                w.writerow([f"{r[0]:.6f}"] + [repr(float(v)) for v in r[1:]])
+            w.writerow(STATE_COLUMNS + (() if thrust is None else ("u1", "u2", "u3", "u4")))
+            for k, r in enumerate(rows):
+                extra = [] if thrust is None else [repr(float(v)) for v in thrust[k]]
+                w.writerow([f"{r[0]:.6f}"] + [repr(float(v)) for v in r[1:]] + extra)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_state_mcap(rows: np.ndarray, thrust: np.ndarray, path: str | Path, metadata: dict | None = None,
+                     vessel: str = "roboat") -> None:
+    """A replay as an MCAP run log (``/<vessel>/state``, ``/<vessel>/thrust``), written to a
+    temporary name and renamed into place. Thrust convention as the runner's log: the
+    value at t_k is the command that acted over (t_{k-1}, t_k] (zero at t = 0)."""
+    from testbed.run_log import RunLog
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".mcap", dir=path.parent)
+    os.close(fd)
+    try:
+        meta = {"source": "testbed replay", **{k: str(v) for k, v in (metadata or {}).items()}}
+        with RunLog(tmp, metadata=meta) as log:
+            for k, r in enumerate(rows):
+                u = np.zeros(thrust.shape[1]) if k == 0 else thrust[k - 1]
+                log.log_step(float(r[0]), {vessel: {"eta": r[1:4], "nu": r[4:7], "u": u}})
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

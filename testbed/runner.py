@@ -40,7 +40,7 @@ from controllers.protocol import Observation
 from testbed import kpis as kpi_mod
 from testbed.environment import build_environment
 from testbed.plant import Plant, PlantDiverged, PlantOptions
-from testbed.scenario import Scenario, build_map
+from testbed.scenario import Scenario, build_map, design_fossen_params
 from testbed.vessel_model import VesselParams
 
 
@@ -109,8 +109,7 @@ def vessel_params_for(sc: Scenario) -> tuple[dict[str, VesselParams], dict[str, 
     for v in sc.vessels:
         base = VesselParams.load(v.model)
         plant[v.name] = base.replace(**v.plant_params)
-        dp = base.replace(**v.design_params)
-        design[v.name] = FossenParams.from_mapping(dp.design_mapping())
+        design[v.name] = design_fossen_params(v)   # params.yaml, design_model file, design_params
     return plant, design
 
 

@@ -108,6 +108,11 @@ class VesselSpec(_Strict):
                                            description="Plant parameter overrides (model mismatch), SI units")
     design_params: dict[str, float] = Field(default_factory=dict,
                                             description="Controller design-model overrides, SI units")
+    design_model: Optional[str] = Field(
+        None, description="params.json of an identified model (testbed identify): its keys (m11, m22, m33, "
+                          "Xu, Yv, Nr, ...) replace the params.yaml values of the controllers' design model; "
+                          "design_params apply on top. Path relative to the scenario file that names it "
+                          "(--set: to the current directory)")
 
     @field_validator("plant_params", "design_params")
     @classmethod
@@ -290,11 +295,84 @@ def _load_raw(path: Path, seen: tuple = ()) -> dict:
         raise ScenarioError(f"{path}: cannot read: {exc.strerror}") from None
     if not isinstance(data, dict):
         raise ScenarioError(f"{path}: expected a mapping at the top level")
+    _resolve_design_models(data, path.parent)
     ext = data.pop("extends", None)
     merged: dict = {}
     for e in ([ext] if isinstance(ext, str) else (ext or [])):
         merged = _deep_merge(merged, _load_raw((path.parent / e), seen + (path.resolve(),)))
     return _deep_merge(merged, data)
+
+
+def _resolve_design_models(data: dict, base: Path) -> None:
+    """Make every relative ``vessels[i].design_model`` path absolute against ``base`` (the
+    directory of the file that names it; the current directory for --set), in place."""
+    import os
+
+    vessels = data.get("vessels") if isinstance(data, dict) else None
+    if not isinstance(vessels, list):
+        return
+    for v in vessels:
+        if isinstance(v, dict) and isinstance(v.get("design_model"), str) and v["design_model"]:
+            p = Path(os.path.expanduser(v["design_model"]))
+            if not p.is_absolute():
+                v["design_model"] = os.path.abspath(base / p)
+
+
+DESIGN_MODEL_KEYS = ("m11", "m22", "m33", "Xu", "Yv", "Nr", "a", "b", "thrust_min", "thrust_max")
+"""Keys a design-model params.json may hold: the fields of controllers.fossen.FossenParams."""
+_IDENTIFICATION_ONLY = {"Xuu": "quadratic damping", "Yvv": "quadratic damping", "Nrr": "quadratic damping",
+                        "k1": "thrust gain", "k2": "thrust gain", "k3": "thrust gain", "k4": "thrust gain"}
+
+
+def read_design_model(path: str | Path) -> dict[str, float]:
+    """The parameters of a design-model params.json (testbed identify); ValueError naming the
+    file and the key when it is unreadable or holds a key the design model does not have."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise ValueError(f"{path}: no such file") from None
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot read: {exc.strerror}") from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{path}: not valid JSON: {exc}") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: expected a JSON object of parameter names to values")
+    if not data:
+        raise ValueError(f"{path}: no parameters; expected some of {', '.join(DESIGN_MODEL_KEYS)}")
+    out = {}
+    for k, val in data.items():
+        if k in _IDENTIFICATION_ONLY:
+            raise ValueError(f"{path}: key '{k}' ({_IDENTIFICATION_ONLY[k]}, an identification option) is not "
+                             "part of the linear design model of controllers/fossen.py; identify without "
+                             "--options, or remove the key")
+        if k not in DESIGN_MODEL_KEYS:
+            raise ValueError(f"{path}: unknown key '{k}'; allowed: {', '.join(DESIGN_MODEL_KEYS)}")
+        if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val):
+            raise ValueError(f"{path}: {k} = {val!r}: must be a finite number")
+        out[k] = float(val)
+    return out
+
+
+def design_fossen_params(v: "VesselSpec"):
+    """The controllers' design model of one vessel: params.yaml, then the ``design_model`` file,
+    then ``design_params``. Without ``design_model`` exactly the params.yaml + design_params
+    route it always was."""
+    from controllers.fossen import FossenParams
+    from testbed.vessel_model import VesselParams
+
+    base = VesselParams.load(v.model)
+    if v.design_model is None:
+        return FossenParams.from_mapping(base.replace(**v.design_params).design_mapping())
+    mapping = {**base.design_mapping(), **read_design_model(v.design_model)}
+    mapping.update({k: val for k, val in v.design_params.items() if k in DESIGN_MODEL_KEYS})
+    try:
+        return FossenParams.from_mapping(mapping, source=str(v.design_model))
+    except ValueError as exc:
+        msg = str(exc)
+        raise ValueError(msg if msg.startswith(str(v.design_model)) else f"{v.design_model}: {msg}") from None
 
 
 def _parse_value(text: str) -> Any:
@@ -349,6 +427,7 @@ def load(name_or_path: str, overrides: list[str] | None = None) -> tuple[Scenari
     path = resolve(name_or_path)
     raw = _load_raw(path)
     raw = apply_overrides(raw, overrides or [], str(path))
+    _resolve_design_models(raw, Path.cwd())
     try:
         sc = Scenario.model_validate(raw)
     except ValidationError as exc:
@@ -390,6 +469,11 @@ def check_semantics(sc: Scenario, source: str) -> None:
                 base.replace(**getattr(v, fld))
             except ValueError as exc:
                 raise ScenarioError(f"{source}: vessels.{i}.{fld}: {exc}") from None
+        if v.design_model is not None:
+            try:
+                design_fossen_params(v)
+            except ValueError as exc:
+                raise ScenarioError(f"{source}: vessels.{i}.design_model: {exc}") from None
         if cmap.clearance((v.initial.x, v.initial.y)) < 0.5:
             raise ScenarioError(f"{source}: vessels.{i}.initial: position ({v.initial.x}, {v.initial.y}) "
                                 "is inside or within 0.5 m of a wall or obstacle")
@@ -419,14 +503,7 @@ def check_semantics(sc: Scenario, source: str) -> None:
 
 
 def _design_params(sc: Scenario) -> dict:
-    from controllers.fossen import FossenParams
-    from testbed.vessel_model import VesselParams
-
-    out = {}
-    for v in sc.vessels:
-        dp = VesselParams.load(v.model).replace(**v.design_params)
-        out[v.name] = FossenParams.from_mapping(dp.design_mapping())
-    return out
+    return {v.name: design_fossen_params(v) for v in sc.vessels}
 
 
 def build_map(sc: Scenario, source: str = "scenario"):

@@ -416,6 +416,11 @@ def nominal_value(sc, target: str) -> Any:
 
         if parts[3] not in _PARAM_FIELDS:
             raise ValueError(f"unknown parameter '{parts[3]}'; allowed: {', '.join(_PARAM_FIELDS)}")
+        if parts[2] == "design_params" and v.design_model is not None and parts[3] in ("m11", "m22", "m33", "Xu",
+                                                                                      "Yv", "Nr", "a", "b"):
+            from testbed.scenario import design_fossen_params
+
+            return getattr(design_fossen_params(v), parts[3])
         p = VesselParams.load(v.model).replace(**getattr(v, parts[2]))
         return getattr(p, parts[3])
     if parts[0] == "plant" and len(parts) >= 3 and parts[1] in ("thrusters", "comm", "wind", "waves", "bank",
