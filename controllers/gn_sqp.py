@@ -15,18 +15,23 @@ definite), and each iteration solves the dense convex QP
     min_d  1/2 d' (2 J_r' J_r) d + (2 J_r' r)' d
     s.t.   u_min - U <= d <= u_max - U,  -nu_max - nu(U) <= J_nu d <= nu_max - nu(U)
 
-with DAQP (a dual active-set solver for small dense QPs, through ``casadi.conic``). The
-rollout and its Jacobian dX/dU come from one expanded CasADi function. The step is taken
-with a backtracking line search on the l1 merit function cost + mu * (velocity-bound
-violation). The iteration stops when the largest input change is below ``tol`` (N) or
-after ``max_iter`` iterations. If a QP is infeasible (the velocity bounds cannot be met
-within one step of the linearisation), it is re-solved without them for that iteration
-and this is counted in ``SQPResult.relaxed``.
+with DAQP (a dual active-set solver for small dense QPs, through ``casadi.conic``). An
+expanded SX function gives each stage's next state and Jacobians A = dF/dx, B = dF/du; an
+MX graph condenses them into d(eta)/dU and d(nu)/dU, forms the QP data and calls DAQP, and
+is evaluated through ``casadi.Function.buffer()`` on numpy arrays (no conversion: ~1 us per
+call instead of ~40 us). The step is taken with a backtracking line search on the l1
+merit function cost + mu * (velocity-bound violation), with a filter-type acceptance (less
+cost, no more violation). The iteration stops when the largest input change of the step
+just taken is below ``tol`` (N; that last small step is still applied, so a warm-started
+loop keeps improving from one control period to the next), or after ``max_iter``
+iterations. If the QP cannot meet the velocity bounds within the linearisation, the
+thrust-bounds-only QP is used for that iteration (counted in ``SQPResult.relaxed``). A
+start whose rollout diverges (RK4 at extreme rates) restarts from zero thrust; if that
+diverges too the status is "rollout_diverged" (the NMPC then falls back).
 
 Gauss-Newton drops the curvature of the dynamics, so convergence is linear rather than
-quadratic; for this problem (small residuals, mildly nonlinear dynamics, warm start from
-the shifted previous plan) it converges in a few iterations (measured in the module
-``controllers.nmpc`` docstring).
+quadratic: 2-5 iterations warm-started in tracking, up to the budget on the large-residual
+steps of an avoidance manoeuvre or a far-off start (figures in ``controllers.nmpc``).
 
 Solver code only: it knows nothing of vessels, references or MuJoCo.
 """

@@ -312,7 +312,8 @@ class NMPC:
             pvec = np.concatenate([x0, ref[1:].ravel()])
 
             if self._w is None:
-                w0 = self._initial_guess(x0, ref)
+                # gn_sqp starts from zero thrust itself; the state rollout is for the NLP
+                w0 = np.zeros(10 * N + 6) if self._sqp is not None else self._initial_guess(x0, ref)
                 lam_g0, lam_x0 = self._zeros_g, np.zeros_like(w0)
             else:
                 w0 = self._w

@@ -144,3 +144,15 @@ def test_gn_sqp_settings_defaults_per_solver():
     assert gn.solver == "gn_sqp" and gn.max_iter == 30 and gn.tol == 1e-2
     assert ip.max_iter == 200 and ip.tol == 1e-6
     assert NMPCSettings(max_iter=5).max_iter == 5
+
+
+def test_extreme_state_never_raises_and_respects_bounds():
+    """A measured state far outside the prediction's valid range (50 rad/s yaw, 5 m/s
+    sway): the 1-substep RK4 rollout diverges; the NMPC must return bounded thrust."""
+    ctrl = NMPC(PARAMS, NMPCSettings())
+    x = np.array([0.0, 0.0, 0.0, 3.0, 5.0, 50.0])
+    out = ctrl.compute(Observation(0.0, x[:3], x[3:]), reference(straight_line, 0.0, 10, 0.5))
+    assert out.u.shape == (4,) and np.all(np.isfinite(out.u)) and _within_bounds(out.u)
+    ok = start_on(straight_line)
+    out = ctrl.compute(Observation(0.5, ok[:3], ok[3:]), reference(straight_line, 0.5, 10, 0.5))
+    assert not out.diagnostics.failed  # and recovers on the next sane state
