@@ -45,10 +45,7 @@ for PRBS.
 
 from __future__ import annotations
 
-import csv
 import math
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -179,16 +176,7 @@ def excitation(kind: str = "multisine", duration: float = 300.0, seed: int = 0, 
 
 def write_thrust_csv(times: np.ndarray, thrust: np.ndarray, path: str | Path) -> None:
     """Atomic write of a ``t,u1,u2,u3,u4`` CSV (temporary file renamed into place)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(["t", "u1", "u2", "u3", "u4"])
-            for t, u in zip(times, thrust):
-                w.writerow([f"{t:.6f}"] + [repr(float(v)) for v in u])
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    from testbed.replay import write_csv_atomic
+
+    write_csv_atomic(path, ("t", "u1", "u2", "u3", "u4"),
+                     ([f"{t:.6f}"] + [repr(float(v)) for v in u] for t, u in zip(times, thrust)))

@@ -56,6 +56,8 @@ def _jsonable(o):
         return float(o) if math.isfinite(o) else None
     if isinstance(o, np.integer):
         return int(o)
+    if isinstance(o, np.bool_):
+        return bool(o)
     return o
 
 

@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from testbed.identify import BASE, IdLog, Model, identify
+from testbed.identify_report import _jsonable
 
 FIELD_CASES = (("current", ("current",)), ("wind", ("wind",)), ("thruster lag", ("thrusters",)),
                ("all", None))
@@ -242,22 +243,6 @@ def run_study(out: Path, seeds: int = 20, excitation_seed: int = 0, duration: fl
     (out / "study.json").write_text(json.dumps(_jsonable(study), indent=2) + "\n")
     (out / "report.md").write_text(_report(study, seeds, model))
     return out / "report.md"
-
-
-def _jsonable(o):
-    if isinstance(o, dict):
-        return {str(k): _jsonable(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_jsonable(v) for v in o]
-    if isinstance(o, np.ndarray):
-        return _jsonable(o.tolist())
-    if isinstance(o, (np.floating, float)):
-        return float(o) if math.isfinite(o) else None
-    if isinstance(o, (np.integer,)):
-        return int(o)
-    if isinstance(o, np.bool_):
-        return bool(o)
-    return o
 
 
 def _report(st: dict, seeds: int, model: Model) -> str:

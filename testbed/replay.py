@@ -160,25 +160,34 @@ def replay(times: np.ndarray, thrust: np.ndarray, duration: float, dt_out: float
     return (out, u_out) if return_thrust else out
 
 
-def write_state_csv(rows: np.ndarray, path: str | Path, thrust: np.ndarray | None = None) -> None:
-    """Write atomically: a temporary file renamed into place, so no half-written output.
-
-    ``thrust`` (K, 4): also write columns u1..u4, the thrust acting from each row's t to the
-    next (the input format of ``testbed identify``)."""
+def write_csv_atomic(path: str | Path, header, rows) -> None:
+    """Write a CSV atomically: a temporary file renamed into place, so no half-written
+    output. ``rows``: an iterable of lists of already formatted cells."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
     try:
         with os.fdopen(fd, "w", newline="") as fh:
             w = csv.writer(fh)
-            w.writerow(STATE_COLUMNS + (() if thrust is None else ("u1", "u2", "u3", "u4")))
-            for k, r in enumerate(rows):
-                extra = [] if thrust is None else [repr(float(v)) for v in thrust[k]]
-                w.writerow([f"{r[0]:.6f}"] + [repr(float(v)) for v in r[1:]] + extra)
+            w.writerow(list(header))
+            for r in rows:
+                w.writerow(r)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def write_state_csv(rows: np.ndarray, path: str | Path, thrust: np.ndarray | None = None) -> None:
+    """Write atomically (``write_csv_atomic``).
+
+    ``thrust`` (K, 4): also write columns u1..u4, the thrust acting from each row's t to the
+    next (the input format of ``testbed identify``)."""
+    header = STATE_COLUMNS + (() if thrust is None else ("u1", "u2", "u3", "u4"))
+    write_csv_atomic(path, header, (
+        [f"{r[0]:.6f}"] + [repr(float(v)) for v in r[1:]]
+        + ([] if thrust is None else [repr(float(v)) for v in thrust[k]])
+        for k, r in enumerate(rows)))
 
 
 def write_state_mcap(rows: np.ndarray, thrust: np.ndarray, path: str | Path, metadata: dict | None = None,
