@@ -187,6 +187,16 @@ class NMPC:
 
         s, p, N = self.settings, self.params, self.settings.horizon
         F = casadi_rk4(p, s.ts, s.rk4_substeps)
+        self._sqp = None
+        if s.solver == "gn_sqp":
+            from controllers.gn_sqp import GaussNewtonSQP
+
+            q_stage = np.tile(np.asarray(s.q_diag, float), (N, 1))
+            q_stage[-1] *= s.terminal_weight
+            self._sqp = GaussNewtonSQP(F, N, q_stage, s.r_diag, p.u_min, p.u_max, s.nu_max,
+                                       max_iter=s.max_iter, tol=s.tol)
+            return
+
         Q = ca.DM(np.diag(s.q_diag))
         R = ca.DM(np.diag(s.r_diag))
         P = ca.SX.sym("p", 6 + 3 * N)  # [x_hat(6); eta_d(k+1..k+Np) row-major]
@@ -216,15 +226,6 @@ class NMPC:
         self._ng = 6 * (N + 1)
         self._zeros_g = np.zeros(self._ng)
 
-        self._sqp = None
-        if s.solver == "gn_sqp":
-            from controllers.gn_sqp import GaussNewtonSQP
-
-            q_stage = np.tile(np.asarray(s.q_diag, float), (N, 1))
-            q_stage[-1] *= s.terminal_weight
-            self._sqp = GaussNewtonSQP(F, N, q_stage, s.r_diag, p.u_min, p.u_max, s.nu_max,
-                                       max_iter=s.max_iter, tol=s.tol)
-            return
 
         if s.solver == "fatrop":
             opts = {"structure_detection": "auto", "equality": [True] * (6 * (N + 1)),
@@ -253,7 +254,8 @@ class NMPC:
 
     def reset(self) -> None:
         """Forget the previous plan (warm start and fallback)."""
-        self._w: np.ndarray | None = None
+        self._w: np.ndarray | None = None      # NLP solvers: shifted primal warm start
+        self._u_warm: np.ndarray | None = None  # gn_sqp: shifted inputs (Np, 4)
         self._lam_g: np.ndarray | None = None
         self._lam_x: np.ndarray | None = None
         self._plan_u: np.ndarray | None = None  # (Np, 4) last successful plan
@@ -283,7 +285,7 @@ class NMPC:
             u = np.zeros(4)
             fb = "zero_thrust"
         # next warm start from scratch: the failed iterate is not trusted
-        self._w = self._lam_g = self._lam_x = None
+        self._w = self._lam_g = self._lam_x = self._u_warm = None
         diag = Diagnostics(solve_time_s=time.perf_counter() - t0, iterations=iterations,
                            status=status, fallback=fb, failed=True)
         return ControlOutput(u=u, diagnostics=diag, predicted_eta=None)
@@ -309,37 +311,26 @@ class NMPC:
                 raise ValueError("non-finite observation or reference")
             ref = ref.copy()
             ref[:, 2] = unwrap_heading_reference(x0[2], ref[:, 2])
-            pvec = np.concatenate([x0, ref[1:].ravel()])
-
-            if self._w is None:
-                # gn_sqp starts from zero thrust itself; the state rollout is for the NLP
-                w0 = np.zeros(10 * N + 6) if self._sqp is not None else self._initial_guess(x0, ref)
-                lam_g0, lam_x0 = self._zeros_g, np.zeros_like(w0)
-            else:
-                w0 = self._w
-                # the stored heading may be off by 2 pi from this solve's unwrapped frame
-                shift = x0[2] - w0[2]
-                k2pi = 2 * math.pi * round(shift / (2 * math.pi))
-                if k2pi:
-                    w0 = w0.copy()
-                    w0[2::10] += k2pi
-                w0 = w0.copy()
-                w0[0:6] = x0
-                lam_g0, lam_x0 = self._lam_g, self._lam_x
 
             if self._sqp is not None:
-                U0 = (np.stack([w0[10 * i + 6: 10 * i + 10] for i in range(N)])
-                      if self._w is not None else np.zeros((N, 4)))
+                U0 = self._u_warm if self._u_warm is not None else np.zeros((N, 4))
                 res = self._sqp.solve(x0, ref[1:], U0)
                 iterations, status = res.iterations, res.status
                 ok = res.success or res.status == "max_iter"
-                w = np.empty(10 * N + 6)
-                for i in range(N):
-                    w[10 * i: 10 * i + 6] = res.X[i]
-                    w[10 * i + 6: 10 * i + 10] = res.U[i]
-                w[10 * N:] = res.X[N]
-                lam_g, lam_x = np.zeros(self._ng), np.zeros(10 * N + 6)
+                U, X = res.U, res.X
             else:
+                if self._w is None:
+                    w0 = self._initial_guess(x0, ref)
+                    lam_g0, lam_x0 = self._zeros_g, np.zeros_like(w0)
+                else:
+                    w0 = self._w.copy()
+                    # the stored heading may be off by 2 pi from this solve's unwrapped frame
+                    k2pi = 2 * math.pi * round((x0[2] - w0[2]) / (2 * math.pi))
+                    if k2pi:
+                        w0[2::10] += k2pi
+                    w0[0:6] = x0
+                    lam_g0, lam_x0 = self._lam_g, self._lam_x
+                pvec = np.concatenate([x0, ref[1:].ravel()])
                 sol = self._solver(x0=w0, p=pvec, lbx=self._lbw, ubx=self._ubw,
                                    lbg=self._zeros_g, ubg=self._zeros_g,
                                    lam_g0=lam_g0, lam_x0=lam_x0)
@@ -348,26 +339,29 @@ class NMPC:
                 status = str(stats.get("return_status", "unknown"))
                 w = np.asarray(sol["x"]).ravel()
                 ok = bool(stats.get("success", False))
-                lam_g = np.asarray(sol["lam_g"]).ravel()
-                lam_x = np.asarray(sol["lam_x"]).ravel()
-            if not ok or not np.all(np.isfinite(w)):
+                U = np.stack([w[10 * i + 6: 10 * i + 10] for i in range(N)])
+                X = np.stack([w[10 * i: 10 * i + 6] for i in range(N + 1)])
+            if not ok or not (np.all(np.isfinite(U)) and np.all(np.isfinite(X))):
                 return self._fallback(t0, status, iterations)
         except Exception as exc:  # the controller never raises to the caller
             return self._fallback(t0, f"exception: {type(exc).__name__}: {exc}", iterations)
 
-        U = np.stack([w[10 * i + 6: 10 * i + 10] for i in range(N)])
-        X = np.stack([w[10 * i: 10 * i + 6] for i in range(N + 1)])
-        # shifted warm start for the next call
-        ws = np.empty_like(w)
-        for i in range(N):
-            j = min(i + 1, N - 1)
-            ws[10 * i: 10 * i + 6] = X[i + 1]
-            ws[10 * i + 6: 10 * i + 10] = U[j]
-        ws[10 * N:] = X[N]
-        lg = lam_g.reshape(N + 1, 6)  # [x0 constraint, gap 0..N-1]
-        self._lam_g = np.concatenate([lg[1:].ravel(), lg[-1]])
-        self._lam_x = np.concatenate([lam_x[10:10 * N], lam_x[10 * N - 10:10 * N], np.zeros(6)])
-        self._w = ws
+        # shifted warm start for the next call (the last input repeated)
+        if self._sqp is not None:
+            self._u_warm = np.vstack([U[1:], U[-1:]])
+        else:
+            ws = np.empty_like(w)
+            for i in range(N):
+                j = min(i + 1, N - 1)
+                ws[10 * i: 10 * i + 6] = X[i + 1]
+                ws[10 * i + 6: 10 * i + 10] = U[j]
+            ws[10 * N:] = X[N]
+            lam_g = np.asarray(sol["lam_g"]).ravel()
+            lam_x = np.asarray(sol["lam_x"]).ravel()
+            lg = lam_g.reshape(N + 1, 6)  # [x0 constraint, gap 0..N-1]
+            self._lam_g = np.concatenate([lg[1:].ravel(), lg[-1]])
+            self._lam_x = np.concatenate([lam_x[10:10 * N], lam_x[10 * N - 10:10 * N], np.zeros(6)])
+            self._w = ws
         self._plan_u = U
         self._plan_age = 0
 

@@ -176,7 +176,7 @@ def excitation(kind: str = "multisine", duration: float = 300.0, seed: int = 0, 
 
 def write_thrust_csv(times: np.ndarray, thrust: np.ndarray, path: str | Path) -> None:
     """Atomic write of a ``t,u1,u2,u3,u4`` CSV (temporary file renamed into place)."""
-    from testbed.replay import write_csv_atomic
+    from testbed.csv_io import write_csv_atomic
 
     write_csv_atomic(path, ("t", "u1", "u2", "u3", "u4"),
                      ([f"{t:.6f}"] + [repr(float(v)) for v in u] for t, u in zip(times, thrust)))

@@ -87,9 +87,7 @@ docs/identification.md.
 
 from __future__ import annotations
 
-import csv
 import dataclasses
-import io
 import math
 from pathlib import Path
 from typing import Sequence
@@ -97,6 +95,7 @@ from typing import Sequence
 import numpy as np
 
 from controllers.fossen import FossenParams
+from testbed.csv_io import check_increasing, parse_numbers, read_rows
 
 BASE = ("m11", "m22", "m33", "Xu", "Yv", "Nr")
 QUAD = ("Xuu", "Yvv", "Nrr")
@@ -175,14 +174,7 @@ def _check_time(path, t: np.ndarray, where: str = "column t") -> None:
 
 def read_csv_log(path: str | Path) -> IdLog:
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise IdentifyError(f"{path}: cannot read: {exc.strerror}") from None
-    rows = [r for r in csv.reader(io.StringIO(text)) if any(c.strip() for c in r)]
-    if not rows:
-        raise IdentifyError(f"{path}: empty file; expected header {','.join(CSV_REQUIRED)}")
-    header = [c.strip() for c in rows[0]]
+    header, rows = read_rows(path, ",".join(CSV_REQUIRED), IdentifyError)
     missing = [c for c in CSV_REQUIRED if c not in header]
     if missing:
         what = "thrust" if all(c.startswith("u") and c[1:].isdigit() for c in missing) else "required"
@@ -198,26 +190,8 @@ def read_csv_log(path: str | Path) -> IdLog:
     if has_nu and len(has_nu) != 3:
         raise IdentifyError(f"{path}: row 1 (header): velocities need all of u,v,r (found {','.join(has_nu)})")
     cols = CSV_REQUIRED + (CSV_OPTIONAL if has_nu else ())
-    idx = {c: header.index(c) for c in cols}
-    data = np.empty((len(rows) - 1, len(cols)))
-    for i, row in enumerate(rows[1:], start=2):
-        if len(row) != len(header):
-            raise IdentifyError(f"{path}: row {i}: {len(row)} fields, header has {len(header)}")
-        for j, c in enumerate(cols):
-            cell = row[idx[c]].strip()
-            try:
-                val = float(cell)
-            except ValueError:
-                raise IdentifyError(f"{path}: row {i}, column {c}: '{cell}' is not a number") from None
-            if not math.isfinite(val):
-                raise IdentifyError(f"{path}: row {i}, column {c}: {cell} is not a finite number")
-            data[i - 2, j] = val
-    if len(data):
-        d = np.diff(data[:, 0])
-        if (d <= 0).any():
-            k = int(np.argmax(d <= 0))
-            raise IdentifyError(f"{path}: row {k + 3}, column t: {float(data[k + 1, 0])!r} is not greater than "
-                                f"the previous row's {float(data[k, 0])!r} (t must increase)")
+    data = parse_numbers(path, header, rows, cols, IdentifyError)
+    check_increasing(path, data[:, 0], IdentifyError)
     t = data[:, 0]
     eta = data[:, 1:4].copy()
     if len(eta):

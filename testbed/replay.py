@@ -13,8 +13,6 @@ an MCAP run log instead (``/roboat/state``, ``/roboat/thrust`` as ``testbed run`
 
 from __future__ import annotations
 
-import csv
-import io
 import math
 import os
 import tempfile
@@ -22,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from testbed.csv_io import check_increasing, parse_numbers, read_rows, write_csv_atomic
 from testbed.plant import Plant, PlantOptions
 from testbed.vessel_model import VesselParams
 
@@ -37,15 +36,7 @@ class InputError(ValueError):
 def read_thrust_csv(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     """(times (K,), thrust (K, 4)) from a thrust CSV, strictly validated."""
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read: {exc.strerror}") from None
-    rows = list(csv.reader(io.StringIO(text)))
-    rows = [r for r in rows if any(c.strip() for c in r)]
-    if not rows:
-        raise InputError(f"{path}: empty file; expected header {','.join(THRUST_COLUMNS)}")
-    header = [c.strip() for c in rows[0]]
+    header, rows = read_rows(path, ",".join(THRUST_COLUMNS), InputError)
     missing = [c for c in THRUST_COLUMNS if c not in header]
     if missing:
         raise InputError(f"{path}: row 1 (header): missing column(s) {','.join(missing)}; "
@@ -54,25 +45,10 @@ def read_thrust_csv(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     if extra:
         raise InputError(f"{path}: row 1 (header): unknown column(s) {','.join(extra)}; "
                          f"expected {','.join(THRUST_COLUMNS)}")
-    col = {c: header.index(c) for c in THRUST_COLUMNS}
-    if len(rows) < 2:
+    if not rows:
         raise InputError(f"{path}: no data rows after the header")
-    data = np.empty((len(rows) - 1, 5))
-    for i, row in enumerate(rows[1:], start=2):
-        if len(row) != len(header):
-            raise InputError(f"{path}: row {i}: {len(row)} fields, header has {len(header)}")
-        for j, c in enumerate(THRUST_COLUMNS):
-            cell = row[col[c]].strip()
-            try:
-                val = float(cell)
-            except ValueError:
-                raise InputError(f"{path}: row {i}, column {c}: '{cell}' is not a number") from None
-            if not math.isfinite(val):
-                raise InputError(f"{path}: row {i}, column {c}: {cell} is not a finite number")
-            data[i - 2, j] = val
-        if i > 2 and data[i - 2, 0] <= data[i - 3, 0]:
-            raise InputError(f"{path}: row {i}, column t: {data[i - 2, 0]} is not greater than the "
-                             f"previous row's {data[i - 3, 0]} (t must increase)")
+    data = parse_numbers(path, header, rows, THRUST_COLUMNS, InputError)
+    check_increasing(path, data[:, 0], InputError)
     if data[0, 0] > 0:
         raise InputError(f"{path}: row 2, column t: first time {data[0, 0]} must be <= 0 "
                          "(the thrust at t = 0 must be given)")
@@ -158,24 +134,6 @@ def replay(times: np.ndarray, thrust: np.ndarray, duration: float, dt_out: float
             u_out[k_out] = thrust[seg]
             k_out += 1
     return (out, u_out) if return_thrust else out
-
-
-def write_csv_atomic(path: str | Path, header, rows) -> None:
-    """Write a CSV atomically: a temporary file renamed into place, so no half-written
-    output. ``rows``: an iterable of lists of already formatted cells."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(list(header))
-            for r in rows:
-                w.writerow(r)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def write_state_csv(rows: np.ndarray, path: str | Path, thrust: np.ndarray | None = None) -> None:

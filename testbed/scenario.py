@@ -422,6 +422,16 @@ def _format_loc(loc) -> str:
     return ".".join(str(p) for p in loc)
 
 
+def describe_validation_error(exc: ValidationError, top_level: str = "") -> str:
+    """One line for a pydantic error: "field.path: message (and N more)"; an unknown key
+    reads "unknown field"; ``top_level`` names an error without a field path."""
+    errs = exc.errors()
+    e = errs[0]
+    more = f" (and {len(errs) - 1} more)" if len(errs) > 1 else ""
+    msg = "unknown field" if e["type"] == "extra_forbidden" else e["msg"]
+    return f"{_format_loc(e['loc']) or top_level}: {msg}{more}"
+
+
 def load(name_or_path: str, overrides: list[str] | None = None) -> tuple[Scenario, str]:
     """(validated scenario, merged YAML text). Raises ScenarioError naming file and field."""
     path = resolve(name_or_path)
@@ -431,13 +441,7 @@ def load(name_or_path: str, overrides: list[str] | None = None) -> tuple[Scenari
     try:
         sc = Scenario.model_validate(raw)
     except ValidationError as exc:
-        errs = exc.errors()
-        e = errs[0]
-        more = f" (and {len(errs) - 1} more)" if len(errs) > 1 else ""
-        msg = e["msg"]
-        if e["type"] == "extra_forbidden":
-            msg = "unknown field"
-        raise ScenarioError(f"{path}: {_format_loc(e['loc'])}: {msg}{more}") from None
+        raise ScenarioError(f"{path}: {describe_validation_error(exc)}") from None
     check_semantics(sc, str(path))
     return sc, yaml.safe_dump(raw, sort_keys=False)
 

@@ -305,10 +305,6 @@ def evaluate(study: dict, kpis: dict, status: str) -> tuple[dict, list[dict], bo
 
 # ------------------------------------------------------------------------------- loading
 
-def _fmt_loc(loc) -> str:
-    return ".".join(str(p) for p in loc)
-
-
 def load_study(path: str | Path) -> tuple[StudySpec, str]:
     """(validated study, file text). Raises StudyError naming the file and the field."""
     path = Path(path)
@@ -325,12 +321,9 @@ def load_study(path: str | Path) -> tuple[StudySpec, str]:
     try:
         st = StudySpec.model_validate(data)
     except ValidationError as exc:
-        errs = exc.errors()
-        e = errs[0]
-        more = f" (and {len(errs) - 1} more)" if len(errs) > 1 else ""
-        msg = "unknown field" if e["type"] == "extra_forbidden" else e["msg"]
-        loc = _fmt_loc(e["loc"])
-        raise StudyError(f"{path}: {loc or 'top level'}: {msg}{more}") from None
+        from testbed.scenario import describe_validation_error
+
+        raise StudyError(f"{path}: {describe_validation_error(exc, 'top level')}") from None
     return st, text
 
 
