@@ -2,23 +2,40 @@
 
 Structure: a cascade, model-free (no M, C, D inside), one loop per body axis.
 
+0. The pose it tracks. The reference rows are eta_d(k+i) at t + i ts, i = 0..2. With the
+   local planner on, row 0 is the *measured* pose (eq. 9), so it carries no information:
+   an error taken against it is always zero, and the velocity feed-forward taken from
+   rows 0 -> 1 becomes (p_d(k+1) - p_hat) / ts, a position gain of 1 / ts = 2 1/s hidden
+   in the feed-forward instead of k_pos (the defect of an earlier version: the position
+   loop was bypassed in S1 and on every follower). The PI therefore reads the reference
+   from rows 1 and 2, which every planner fills: the reference velocity is
+       nu_ff: (eta_d(k+2) - eta_d(k+1)) / ts   (heading difference wrapped),
+   and the reference pose *now* is row 1 taken back one step along it,
+       eta_d*(k) = eta_d(k+1) - ts nu_ff = 2 eta_d(k+1) - eta_d(k+2).
+   On a reference without eq. (9) (local planner off: the global reference) eta_d*(k) is
+   row 0 up to the curvature of the path over one step (0 on a straight line at constant
+   speed), so the controller behaves the same with the planner on and off
+   (tests/test_pi.py::test_position_loop_with_the_planners_row_0). Hence ``horizon = 2``.
+   Given only two rows (a caller with horizon 1), rows 0 and 1 are used as before.
 1. Outer loop, proportional, kinematic: body-frame pose errors
-       e_b = R(psi)^T (p_d(k) - p),  e_psi = wrap(psi_d(k) - psi)   (wrapped to (-pi, pi],
+       e_b = R(psi)^T (p_d*(k) - p),  e_psi = wrap(psi_d*(k) - psi)   (wrapped to (-pi, pi],
    so a heading step from 3.0 to -3.0 rad is +0.283 rad, the short way)
-   give the velocity command nu_c = nu_ff + K_pos [e_b; e_psi], saturated to
-   ``nu_max``. nu_ff is the reference velocity feed-forward: the reference's own velocity
-   in the body frame, (eta_d(k+1) - eta_d(k)) / ts rotated by R(psi)^T (heading difference
-   wrapped). Without it, a P outer loop lags a moving reference by v / K_pos.
+   give the velocity command nu_c = nu_ff + K_pos [e_b; e_psi], saturated to ``nu_max``;
+   nu_ff rotated into the body frame by R(psi)^T. Without the feed-forward, a P outer loop
+   lags a moving reference by v / K_pos.
 2. Inner loop, PI on the body velocity error e_nu = nu_c - nu:
        tau_c = Kp e_nu + I,   I <- I + ts (Ki e_nu + (tau_a - tau_c) / T_t)
    The integral holds the thrust that balances damping and currents in steady state.
-3. Allocation: ``PredictiveAllocator`` with horizon 1 (the same QP as FL-MPC's, so W and
-   W_d act alike). tau_c is first clipped to the wrench box the thrusters can always
-   produce (``wrench_box``, same yaw fraction as FL-MPC); tau_a = B u is the wrench
-   actually allocated.
+3. Allocation: ``PredictiveAllocator`` with horizon 1 (the same allocation as FL-MPC's,
+   so its weights act alike). tau_c is first clipped to the wrench box the thrusters can
+   always produce (``wrench_box``, same yaw fraction as FL-MPC); tau_a = B u is the wrench
+   actually allocated (with the allocation's soft B u ~ tau_d, the wrench it chose).
 4. Anti-windup: back-calculation with tracking time T_t (the (tau_a - tau_c) / T_t term
    bleeds the integral whenever the clip or the allocation saturates), and the integral is
    clamped to the wrench box.
+
+The paper is silent on all of this (structure, gains, saturation, anti-windup, which
+reference row): every choice above is ours and a setting.
 
 Default gains (design model, Table I, ts = 0.5 s, thrust held). Per axis the sampled
 plant is x(k+1) = phi x(k) + gamma tau(k), phi = exp(-d ts / m), gamma = (1 - phi) / d, so a
@@ -63,7 +80,8 @@ class PISettings:
     ki: tuple[float, float, float] = (4.0, 6.0, 1.0)
     """Inner-loop integral gains: N/m, N/m, N m/rad (each >= 0)."""
     feedforward: bool = True
-    """Use the reference velocity (eta_d(k+1) - eta_d(k)) / ts as velocity feed-forward."""
+    """Use the reference velocity (eta_d(k+2) - eta_d(k+1)) / ts as velocity feed-forward
+    (rows 0 -> 1 when the reference has only two rows)."""
     antiwindup_time: float = 2.0
     """Back-calculation tracking time T_t, s (> 0)."""
     yaw_fraction: float = 0.3
@@ -93,7 +111,8 @@ class PIController:
     """PI baseline; implements ``controllers.protocol.Controller`` (horizon 1)."""
 
     name = "pi"
-    horizon = 1
+    horizon = 2
+    """Reference rows 0..2: rows 1 and 2 give the tracked pose and velocity (docstring, 0.)."""
 
     def __init__(self, params: FossenParams, settings: PISettings | None = None) -> None:
         self.params = params
@@ -119,6 +138,25 @@ class PIController:
         fallback of this controller is used, exactly as for a real solver failure."""
         self._forced_failure = bool(active)
 
+    def tracked_reference(self, ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(eta_d*(k), reference velocity [x_dot, y_dot, psi_dot] in NED) from the reference rows:
+        rows 1 and 2 when there are three or more (row 0 may be the measured pose, eq. 9),
+        rows 0 and 1 when there are two (module docstring, 0.)."""
+        if ref.shape[0] >= 3:
+            a, b = ref[1], ref[2]
+        elif ref.shape[0] == 2:
+            a, b = ref[0], ref[1]
+        else:
+            return ref[0].copy(), np.zeros(3)
+        vel = np.array([(b[0] - a[0]) / self.ts, (b[1] - a[1]) / self.ts,
+                        wrap_angle(b[2] - a[2]) / self.ts])
+        if ref.shape[0] >= 3:
+            target = a - self.ts * vel
+            target[2] = wrap_angle(target[2])
+        else:
+            target = a.copy()
+        return target, vel
+
     def compute(self, obs: Observation, reference: np.ndarray) -> ControlOutput:
         t0 = time.perf_counter()
         p, s = self.params, self.settings
@@ -133,14 +171,13 @@ class PIController:
             if not (np.all(np.isfinite(eta)) and np.all(np.isfinite(nu)) and np.all(np.isfinite(ref))):
                 raise ValueError("non-finite observation or reference")
             c, sn = math.cos(eta[2]), math.sin(eta[2])
-            dp = ref[0, :2] - eta[:2]
+            target, vel = self.tracked_reference(ref)
+            dp = target[:2] - eta[:2]
             e = np.array([c * dp[0] + sn * dp[1], -sn * dp[0] + c * dp[1],
-                          wrap_angle(ref[0, 2] - eta[2])])
+                          wrap_angle(target[2] - eta[2])])
             nu_c = self._kpos * e
-            if s.feedforward and ref.shape[0] >= 2:
-                dr = (ref[1, :2] - ref[0, :2]) / self.ts
-                nu_c += np.array([c * dr[0] + sn * dr[1], -sn * dr[0] + c * dr[1],
-                                  wrap_angle(ref[1, 2] - ref[0, 2]) / self.ts])
+            if s.feedforward:
+                nu_c += np.array([c * vel[0] + sn * vel[1], -sn * vel[0] + c * vel[1], vel[2]])
             nu_c = np.clip(nu_c, -self._numax, self._numax)
             e_nu = nu_c - nu
             tau_c = self._kp * e_nu + self._integral

@@ -89,8 +89,10 @@ class Run:
 
 
 def simulate(controller, params: FossenParams, path: Path_, steps: int,
-             x0: np.ndarray, substeps: int = 10) -> Run:
-    """Closed loop: controller every ts, design model integrated with `substeps` RK4 steps."""
+             x0: np.ndarray, substeps: int = 10, pin_row0: bool = False) -> Run:
+    """Closed loop: controller every ts, design model integrated with `substeps` RK4 steps.
+    ``pin_row0``: row 0 of every reference is the measured position, as the local planner
+    gives it (eq. 9); ``Run.eta_d`` keeps the path's pose at t."""
     ts, N = controller.ts, controller.horizon
     x = np.asarray(x0, dtype=float).copy()
     controller.reset()
@@ -99,12 +101,15 @@ def simulate(controller, params: FossenParams, path: Path_, steps: int,
     for k in range(steps):
         t = k * ts
         ref = reference(path, t, N, ts)
+        ref_path0 = ref[0].copy()
+        if pin_row0:
+            ref[0, :2] = x[:2]
         c0 = time.thread_time()
         out = controller.compute(Observation(t=t, eta=x[:3].copy(), nu=x[3:].copy()), ref)
         CT.append(time.thread_time() - c0)
         T.append(t)
         E.append(x[:3].copy())
-        ED.append(ref[0])
+        ED.append(ref_path0)
         U.append(np.asarray(out.u, dtype=float).copy())
         ST.append(out.diagnostics.solve_time_s)
         FL.append(out.diagnostics.failed)

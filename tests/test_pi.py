@@ -34,7 +34,7 @@ def _within_bounds(u: np.ndarray) -> bool:
 
 def test_protocol(pi):
     assert isinstance(pi, Controller)
-    assert pi.name == "pi" and pi.horizon == 1 and pi.ts == 0.5
+    assert pi.name == "pi" and pi.horizon == 2 and pi.ts == 0.5
     x = start_on(straight_line)
     out = pi.compute(Observation(0.0, x[:3], x[3:]), reference(straight_line, 0.0, 1, 0.5))
     assert out.u.shape == (4,) and not out.diagnostics.failed
@@ -97,3 +97,20 @@ def test_never_raises():
 def test_settings_validation(field, value):
     with pytest.raises(ValueError, match=f"PISettings.{field}"):
         PISettings(**{field: value})
+
+
+@pytest.mark.parametrize("path, steps", [(straight_line, 120), (circle, 160)])
+def test_position_loop_with_the_planners_row_0(path, steps):
+    """With the local planner on, row 0 of the reference is the measured position (eq. 9).
+    The position loop must still act with K_pos: the closed loop on such references is the
+    one on the plain path reference. The earlier PI took its error against row 0 (always
+    zero there) and its feed-forward from rows 0 -> 1, (p_d(k+1) - p_hat) / ts, a hidden
+    position gain of 1 / ts = 2 1/s (sway saturated at nu_max): from 1 m off the line its
+    track differed from the plain-reference one by 0.18 m and overshot the line by 0.11 m
+    (measured); now the two tracks agree to 0.0 m on the line."""
+    ctrl = PIController(PARAMS, PISettings())
+    x0 = start_on(path, 1.0)
+    plain = simulate(ctrl, PARAMS, path, steps, x0)
+    pinned = simulate(ctrl, PARAMS, path, steps, x0, pin_row0=True)
+    assert np.max(np.linalg.norm(pinned.eta[:, :2] - plain.eta[:, :2], axis=1)) < 0.02
+    assert pinned.position_rmse(30.0) < 0.04
