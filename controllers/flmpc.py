@@ -4,11 +4,26 @@
    design model into nu_dot = A nu + B zeta, with A = -diag(a_diag) (stable, designer's
    choice) and B = diag(b_diag). Exact discretisation over ts (29):
    [Ad Bd; 0 I] = expm([A B; 0 0] ts).
-2. Velocity reference (26)-(27): nubar_d(k+i) = R(psi)^T (eta_d(k+i) - eta_hat) / (beta i ts)
-   for i = 1..Np; nu_d = 2 (nubar_d - nu_hat) + nu_hat. The yaw component of
+2. Velocity reference (26)-(27), ``velocity_reference``:
+
+   * ``"paper"`` (default, eq. 26 as written): nubar_d(k+i) = R(psi)^T (eta_d(k+i) - eta_hat)
+     / (beta i ts) for i = 1..Np. beta scales everything: the correction of the tracking
+     error and the reference's own motion alike, so beta = 1 asks to close the whole error
+     in one step at i = 1, and beta > 1 also slows the feed-forward (a vessel asked for
+     0.5 m/s is given 0.5 / beta m/s plus what the lag adds back).
+   * ``"correction"``: beta scales only the correction:
+     nubar_d(k+i) = R(psi)^T [(eta_d(k+i) - eta_d*(k)) / (i ts) + (eta_d*(k) - eta_hat) / (beta i ts)],
+     the reference's own mean velocity over i steps plus the error spread over beta i ts.
+     eta_d*(k) is the reference pose *now*: with the local planner on, row 0 is the
+     measured pose (eq. 9) and carries no error, so eta_d*(k) = 2 eta_d(k+1) - eta_d(k+2),
+     row 1 taken back one step along the reference (as the PI does, controllers/pi.py);
+     it equals row 0 on a straight reference at constant speed.
+
+   In both, nu_d = 2 (nubar_d - nu_hat) + nu_hat (eq. 27). The yaw component of
    eta_d - eta_hat is wrapped: the reference headings are first unwrapped to be continuous
    and within pi of the measured heading (``unwrap_heading_reference``), so a heading step
-   from 3.0 to -3.0 rad asks for +0.283 rad, the short way.
+   from 3.0 to -3.0 rad asks for +0.283 rad, the short way. The paper is silent on beta,
+   A, B, Q_FL and the rho term: all are settings (``testbed tune flmpc`` tunes them).
 3. QP (28) in zeta(k..k+Np-1), condensed (nu(k+i) = Phi_i nu_hat + Gamma_i zeta)::
 
        min sum_{i=1..Np} (nu_i - nu_d,i)' Q_FL (nu_i - nu_d,i) + rho sum_i ||zeta_i - zeta_ss,i||^2
@@ -77,6 +92,9 @@ class FLMPCSettings:
     """B = diag(b_diag), 1/s (each > 0); B = I is the usual choice."""
     beta: float = 1.0
     """beta of eq. (26) (> 0): > 1 asks for slower convergence to the reference."""
+    velocity_reference: str = "paper"
+    """Eq. (26): 'paper' = as written (beta scales the whole of eta_d - eta_hat); 'correction'
+    = beta scales only the correction of the error, not the reference's own motion."""
     q_diag: tuple[float, float, float] = (1.0, 1.0, 1.0)
     """Diagonal of Q_FL, weights on [u, v, r] errors: s^2/m^2, s^2/m^2, s^2/rad^2 (each >= 0)."""
     zeta_weight: float = 1.0
@@ -106,6 +124,9 @@ class FLMPCSettings:
         if not (isinstance(self.yaw_fraction, (int, float)) and 0 < self.yaw_fraction < 1):
             raise ValueError(f"{own}.yaw_fraction = {self.yaw_fraction!r}: must be a number "
                              "in the open interval (0, 1)")
+        if self.velocity_reference not in ("paper", "correction"):
+            raise ValueError(f"{own}.velocity_reference = {self.velocity_reference!r}: must be one "
+                             "of ['correction', 'paper']")
         if self.constraint_form not in ("continuous", "paper"):
             raise ValueError(f"{own}.constraint_form = {self.constraint_form!r}: must be one "
                              "of ['continuous', 'paper']")
@@ -148,7 +169,7 @@ class FLMPC:
         self.settings = settings if settings is not None else FLMPCSettings()
         self.horizon = self.settings.horizon
         self.ts = self.settings.ts
-        self.allocator = PredictiveAllocator(params, self.settings.allocation)
+        self.allocator = PredictiveAllocator(params, self.settings.allocation, self.settings.ts)
         self.allocator.prepare(self.horizon)
         self._build()
         self.reset()
@@ -221,15 +242,22 @@ class FLMPC:
         self.allocator.reset()
 
     def velocity_reference(self, eta: np.ndarray, nu: np.ndarray, reference: np.ndarray) -> np.ndarray:
-        """nu_d(k+i), i = 1..Np, eq. (26)-(27), (Np, 3)."""
+        """nu_d(k+i), i = 1..Np, eq. (26)-(27), (Np, 3) (``velocity_reference``: module docstring)."""
         N, ts, beta = self.horizon, self.ts, self.settings.beta
-        ref = np.asarray(reference, dtype=float)
-        d = ref[1:] - eta[None, :]
-        d[:, 2] = unwrap_heading_reference(eta[2], ref[:, 2])[1:] - eta[2]
+        ref = np.asarray(reference, dtype=float).copy()
+        ref[:, 2] = unwrap_heading_reference(eta[2], ref[:, 2])
         c, s_ = math.cos(eta[2]), math.sin(eta[2])
-        body = np.column_stack([c * d[:, 0] + s_ * d[:, 1], -s_ * d[:, 0] + c * d[:, 1], d[:, 2]])
+
+        def body(d: np.ndarray) -> np.ndarray:
+            return np.column_stack([c * d[:, 0] + s_ * d[:, 1], -s_ * d[:, 0] + c * d[:, 1], d[:, 2]])
+
         i = np.arange(1, N + 1)[:, None]
-        nubar = body / (beta * i * ts)
+        if self.settings.velocity_reference == "paper":
+            nubar = body(ref[1:] - eta[None, :]) / (beta * i * ts)
+        else:
+            now = 2.0 * ref[1] - ref[2] if N >= 2 else ref[0]
+            nubar = (body(ref[1:] - now[None, :]) / (i * ts)
+                     + body(np.tile(now - eta, (N, 1))) / (beta * i * ts))
         return 2.0 * (nubar - nu[None, :]) + nu[None, :]
 
     def _fallback(self, t0: float, status: str, iterations: int) -> ControlOutput:

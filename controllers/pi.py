@@ -118,7 +118,7 @@ class PIController:
         self.params = params
         self.settings = settings if settings is not None else PISettings()
         self.ts = self.settings.ts
-        self.allocator = PredictiveAllocator(params, self.settings.allocation)
+        self.allocator = PredictiveAllocator(params, self.settings.allocation, self.settings.ts)
         self.allocator.prepare(1)
         self._tau_lo, self._tau_hi = wrench_box(params, self.settings.yaw_fraction)
         self._kpos = np.asarray(self.settings.k_pos)

@@ -249,10 +249,23 @@ def run(scenario: str = typer.Argument(..., help="Registry name (testbed list) o
         out: Optional[Path] = typer.Option(None, "--out", help="Output folder (default runs/<name>)."),
         seed: Optional[int] = typer.Option(None, "--seed", help="Override the scenario seed."),
         set_: list[str] = typer.Option([], "--set", help="dotted.key=value override (repeatable)."),
-        video: bool = typer.Option(False, "--video", help="Render video.mp4 at the end.")) -> None:
+        video: bool = typer.Option(False, "--video", help="Render video.mp4 at the end."),
+        tuned: bool = typer.Option(False, "--tuned", help="Every vessel sails its controller's tuned settings "
+                                   "(scenarios/tuned/<controller>.yaml, written by testbed tune).")) -> None:
     """Run a scenario: run.mcap, kpis.json and plots in the output folder."""
     from testbed.sim.runner import run_scenario
 
+    if tuned:
+        from testbed.scenario.schema import ScenarioError
+        from testbed.studies.tune import TuneError, tuned_overrides
+
+        try:
+            extra, missing = tuned_overrides(scenario, list(set_) + ([f"seed={seed}"] if seed is not None else []))
+        except (ScenarioError, TuneError) as exc:
+            _fail(str(exc))
+        if missing:
+            typer.echo(f"--tuned: no tuned settings for {', '.join(missing)} (testbed tune ...): hand-set")
+        set_ = list(set_) + extra
     sc, text = _load_scenario(scenario, seed, set_)
     out_dir = out or Path("runs") / sc.name
     res = run_scenario(sc, text, out_dir, progress=True)
@@ -462,6 +475,53 @@ def sweep_cmd(study: Path = typer.Argument(..., help="Study YAML (scenarios/stud
     typer.echo(f"{res.ran} ran, {res.skipped} skipped, {res.remaining} remaining, {res.failed} failing "
                f"({res.runs_per_minute:.1f} runs/min)")
     raise typer.Exit(0 if res.complete else 1)
+
+
+@app.command("tune")
+def tune_cmd(controller: str = typer.Argument(..., help="Controller to tune: pi, nmpc or flmpc (the spec's controllers)."),
+             budget: Optional[int] = typer.Option(None, "--budget", help="Runs for this controller (default: the spec's, 120); the same for every controller."),
+             out: Path = typer.Option(Path("out/tune"), "--out", help="Output root: sweep/ (records, shared by every controller), <controller>/ (rounds, tune.json, report.md)."),
+             spec: Optional[Path] = typer.Option(None, "--spec", help="Tuning spec (default scenarios/tuning/tune.yaml)."),
+             workers: Optional[int] = typer.Option(None, "--workers", help="Worker processes (default: CPU count)."),
+             scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask: 'local' or tcp://host:port."),
+             seeds: Optional[str] = typer.Option(None, "--seeds", help="Comma-separated seeds per scenario (default: each scenario's own)."),
+             duration: Optional[float] = typer.Option(None, "--duration", help="Override every tuning run's duration, s (a quick look)."),
+             warmup: Optional[float] = typer.Option(None, "--warmup", help="Override the KPI warm-up, s (default with --duration: min(30, duration / 3))."),
+             tuned_dir: Optional[Path] = typer.Option(None, "--tuned-dir", help="Where <controller>.yaml goes (default scenarios/tuned)."),
+             max_runs: Optional[int] = typer.Option(None, "--max-runs", help="Compute at most N runs now (rerun to resume).")) -> None:
+    """Tune a controller's free parameters (and its allocation's) by the one protocol of
+    scenarios/tuning/tune.yaml: space-filling design + evolution strategy on the sweep engine
+    (resumable: rerun the same command), objective the paper's equally weighted KPIs, constraints
+    min separation >= d_safe and no contact. Writes scenarios/tuned/<controller>.yaml when complete."""
+    import logging
+
+    from testbed.studies.tune import TuneError, tune
+
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    try:
+        seed_list = [int(x) for x in seeds.split(",") if x.strip()] if seeds else None
+    except ValueError:
+        _fail(f"--seeds {seeds!r}: expected comma-separated integers")
+    if workers is not None and workers < 1:
+        _fail(f"--workers {workers}: must be >= 1")
+    cmd = "testbed tune " + " ".join(sys.argv[2:]) if len(sys.argv) > 2 else f"testbed tune {controller}"
+    try:
+        res = tune(controller, out, spec, budget, workers, scheduler, seed_list,
+                   duration, warmup, tuned_dir, max_runs, progress=True, echo=typer.echo, command=cmd)
+    except TuneError as exc:
+        _fail(str(exc))
+    except RuntimeError as exc:
+        _fail(str(exc), 1)
+    b = res.best
+    typer.echo(f"tune {controller}: {len(res.candidates)} candidates, {res.runs_ran} runs computed, "
+               f"{res.runs_skipped} found finished, {res.wall_time_s:.0f} s")
+    if not res.complete:
+        typer.echo(f"tune {controller}: incomplete; rerun the same command to resume")
+        raise typer.Exit(1)
+    d = res.default
+    typer.echo(f"hand-set score {d['score']:.3f} (feasible {d['feasible']}), tuned {b['score']:.3f} "
+               f"({b['label']}, feasible {b['feasible']})")
+    typer.echo(f"wrote {res.tuned_path} and {res.out_dir / 'report.md'}")
 
 
 @app.command()

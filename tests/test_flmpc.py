@@ -60,6 +60,44 @@ def test_velocity_reference_eq_26_27(flmpc):
     np.testing.assert_allclose(nu_d[0, 2], 2 * (2 * np.pi - 6.0) / 0.5, rtol=1e-12)
 
 
+def test_velocity_reference_correction_variant():
+    """'correction': beta scales only the correction, not the reference's own motion."""
+    beta = 4.0
+    ctrl = FLMPC(PARAMS, FLMPCSettings(beta=beta, velocity_reference="correction"))
+    paper = FLMPC(PARAMS, FLMPCSettings(beta=beta))
+    ref = reference(straight_line, 0.0, 20, 0.5)
+    # on the reference, moving with it: nu_d = the reference velocity, for every beta
+    on = ctrl.velocity_reference(np.zeros(3), np.array([0.5, 0, 0]), ref)
+    np.testing.assert_allclose(on, np.tile([0.5, 0.0, 0.0], (20, 1)), atol=1e-12)
+    # eq. (26) as written slows the reference's own motion by beta
+    np.testing.assert_allclose(paper.velocity_reference(np.zeros(3), np.array([0.5, 0, 0]), ref)[:, 0],
+                               2 * (0.5 / beta - 0.5) + 0.5, atol=1e-12)
+    # 1 m to port of the line (y = -1), at rest on it: the correction is the error / (beta i ts)
+    nu_d = ctrl.velocity_reference(np.array([0.0, -1.0, 0.0]), np.array([0.5, 0, 0]), ref)
+    i = np.arange(1, 21)
+    np.testing.assert_allclose(nu_d[:, 1], 2 * (1.0 / (beta * i * 0.5)), atol=1e-12)
+    # row 0 pinned to the measured pose (eq. 9) changes nothing: rows 1, 2 define "now"
+    pinned = ref.copy()
+    pinned[0, :2] = [0.0, -1.0]
+    np.testing.assert_allclose(ctrl.velocity_reference(np.array([0.0, -1.0, 0.0]), np.array([0.5, 0, 0]), pinned),
+                               nu_d, atol=1e-12)
+
+
+@pytest.mark.parametrize("path, steps, tol", [(straight_line, 200, 0.02), (circle, 300, 0.15)])
+def test_correction_variant_tracks_where_the_paper_form_lags(path, steps, tol):
+    """beta = 4, A = -0.25 I, row 0 pinned to the measured pose (eq. 9), start 1 m off.
+    Measured position RMSE after 60 s: 'correction' 0.0048 m (line) / 0.055 m (circle);
+    'paper' (eq. 26 as written, beta also slows the reference's motion) 1.06 / 1.05 m."""
+    rmse = {}
+    for form in ("correction", "paper"):
+        ctrl = FLMPC(PARAMS, FLMPCSettings(beta=4.0, a_diag=(0.25, 0.25, 0.25), velocity_reference=form))
+        run = simulate(ctrl, PARAMS, path, steps, start_on(path, 1.0), pin_row0=True)
+        assert _within_bounds(run.u) and not run.failed.any()
+        rmse[form] = run.position_rmse(60.0)
+    assert rmse["correction"] < tol
+    assert rmse["paper"] > 0.5
+
+
 def test_straight_line(flmpc):
     run = simulate(flmpc, PARAMS, straight_line, 120, start_on(straight_line, 1.0))
     assert _within_bounds(run.u) and not run.failed.any()
@@ -122,6 +160,7 @@ def test_fallbacks_never_raise():
     ("horizon", 0), ("ts", -0.5), ("a_diag", (1.0, 0.0, 1.0)), ("b_diag", (1.0, 1.0)),
     ("beta", 0.0), ("q_diag", (1.0, 1.0, -1.0)), ("zeta_weight", 0.0), ("yaw_fraction", 1.0),
     ("constraint_form", "discrete"), ("eps", 0.0), ("max_iter", 0), ("allocation", 3),
+    ("velocity_reference", "both"),
 ])
 def test_settings_validation(field, value):
     with pytest.raises(ValueError, match=f"FLMPCSettings.{field}"):

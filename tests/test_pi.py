@@ -63,8 +63,10 @@ def test_heading_step_short_way(pi):
 
 
 def test_saturating_start_respects_bounds():
-    # gains high enough that the wrench command hits the box, exercising anti-windup
-    ctrl = PIController(PARAMS, PISettings(kp=(40.0, 60.0, 4.0), nu_max=(2.0, 1.0, 1.0)))
+    # gains high enough that the wrench command hits the box, exercising anti-windup (the
+    # exact allocation, so that the allocated wrench shows the box)
+    ctrl = PIController(PARAMS, PISettings(kp=(40.0, 60.0, 4.0), nu_max=(2.0, 1.0, 1.0),
+                                            allocation={"mode": "exact"}))
     run = simulate(ctrl, PARAMS, straight_line, 160, np.array([0, 8, 1.5, 0, 0, 0]))
     assert _within_bounds(run.u) and not run.failed.any()
     tau = run.u @ PARAMS.B.T

@@ -115,6 +115,8 @@ def report(out_dir: str | Path, study_path: str | Path | None = None) -> Path:
             lines += _oat(pl, cr, metrics, scen, case, out_dir, figs)
         elif st.design.kind == "grid":
             lines += _grid(pl, cr, metrics, scen, case, out_dir, figs)
+        elif st.design.kind == "cases":
+            lines += _cases(cr, metrics)
         else:
             lines += _mc(pl, cr, metrics, scen, case, out_dir, figs)
         lines += _thresholds(st, cr)
@@ -131,6 +133,22 @@ def report(out_dir: str | Path, study_path: str | Path | None = None) -> Path:
     path = out_dir / "report.md"
     path.write_text("\n".join(lines))
     return path
+
+
+def _cases(cr: list[dict], metrics: list[str]) -> list[str]:
+    """Design 'cases': the metrics of each run (one per seed), mean and 95 % t-interval."""
+    if not metrics:
+        return []
+    lines = ["| metric | mean | 95 % interval | runs |", "|---|---|---|---|"]
+    for m in metrics:
+        x = np.array([r.get(f"m.{m}", math.nan) for r in cr], dtype=float)
+        x = x[np.isfinite(x)]
+        if not x.size:
+            lines.append(f"| {m} | n/a | | 0 |")
+            continue
+        lo, hi = t_interval(x) if x.size > 1 else (math.nan, math.nan)
+        lines.append(f"| {m} | {_fmt(float(x.mean()))} | [{_fmt(lo)}, {_fmt(hi)}] | {x.size} |")
+    return lines + [""]
 
 
 def _mean_by_point(cr: list[dict], metric: str) -> dict[str, float]:

@@ -124,8 +124,10 @@ class ParameterSpec(_Strict):
 
 
 class DesignSpec(_Strict):
-    kind: Literal["oat", "grid", "lhs", "mc"] = Field(description="oat: one at a time (+ nominal); grid: full "
-                                                                 "factorial; lhs: Latin hypercube; mc: Monte Carlo")
+    kind: Literal["oat", "grid", "lhs", "mc", "cases"] = Field(
+        description="oat: one at a time (+ nominal); grid: full factorial; lhs: Latin hypercube; mc: Monte "
+                    "Carlo; cases: every controller case on every scenario and seed, nothing perturbed "
+                    "(no parameters; used by testbed tune and testbed reproduce)")
     samples: Optional[int] = Field(None, ge=1, description="lhs/mc: number of samples, -")
     seed: int = Field(0, ge=0, description="lhs/mc: seed of the sampling (not of the runs), -")
     include_nominal: bool = Field(True, description="oat: also run the nominal point (the tornado's centre)")
@@ -134,7 +136,7 @@ class DesignSpec(_Strict):
     def _samples(self):
         if self.kind in ("lhs", "mc") and self.samples is None:
             raise ValueError(f"design '{self.kind}' needs 'samples' >= 1")
-        if self.kind in ("oat", "grid") and self.samples is not None:
+        if self.kind in ("oat", "grid", "cases") and self.samples is not None:
             raise ValueError(f"'samples' is for lhs/mc, not '{self.kind}'")
         return self
 
@@ -161,7 +163,8 @@ class StudySpec(_Strict):
                           "none = each scenario's own controllers")
     overrides: list[str] = Field(default_factory=list, description="dotted.key=value overrides of every run "
                                                                    "(e.g. timing.duration=120)")
-    parameters: list[ParameterSpec] = Field(min_length=1, description="Parameters to perturb")
+    parameters: list[ParameterSpec] = Field(default_factory=list, description="Parameters to perturb (at least "
+                                                                            "one; none with design 'cases')")
     design: DesignSpec = Field(description="Experimental design")
     seeds: Optional[list[int]] = Field(None, min_length=1, description="Scenario seeds: every design point is run "
                                                                        "once per seed; none = the scenario's seed")
@@ -193,6 +196,10 @@ class StudySpec(_Strict):
 
     @model_validator(mode="after")
     def _names(self):
+        if self.design.kind == "cases" and self.parameters:
+            raise ValueError("design 'cases' perturbs nothing: give no 'parameters' (or another design)")
+        if self.design.kind != "cases" and not self.parameters:
+            raise ValueError(f"parameters: design '{self.design.kind}' needs at least one parameter")
         pn = [p.name for p in self.parameters]
         if len(set(pn)) != len(pn):
             raise ValueError(f"parameter names must be unique: {pn}")
@@ -492,6 +499,8 @@ def design_points(study: StudySpec) -> list[tuple[str, dict[str, float | None]]]
     """(point label, parameter -> level or None for nominal), in a fixed order."""
     params = study.parameters
     kind = study.design.kind
+    if kind == "cases":
+        return [("nominal", {})]
     if kind == "oat":
         pts = [("nominal", {p.name: None for p in params})] if study.design.include_nominal else []
         for p in params:
