@@ -385,12 +385,29 @@ def check_controller_cmd(
 def reproduce(out: Path = typer.Option(Path("out/reproduce"), "--out", help="Output folder."),
               only: Optional[str] = typer.Option(None, "--only", help="Comma-separated subset, e.g. S1,S2."),
               duration: Optional[float] = typer.Option(None, "--duration", help="Override every test's duration, s."),
-              video: bool = typer.Option(False, "--video", help="Also render a video per test (640x360, 8x).")) -> None:
-    """Run S1-S6 and E2-E6 and write report.md beside the paper's numbers (a still per test)."""
+              video: bool = typer.Option(False, "--video", help="Also render a video per test (640x360, 8x)."),
+              seeds: Optional[int] = typer.Option(None, "--seeds", help="Replicates per test and variant (default 5; --quick 2)."),
+              quick: bool = typer.Option(False, "--quick", help="A first look: 2 replicates instead of 5."),
+              workers: Optional[int] = typer.Option(None, "--workers", help="Worker processes (default: CPU count)."),
+              tuned_dir: Optional[Path] = typer.Option(None, "--tuned-dir", help="Tuned settings (default scenarios/tuned).")) -> None:
+    """Run S1-S6 and E2-E6 over replicates, hand-set and tuned (resumable), and write report.md:
+    the paper's four figures with intervals, robust statistics, per-claim verdicts, trade-off figure."""
     from testbed.reports.reproduce import reproduce as run_all
+    from testbed.scenario.schema import ScenarioError
+    from testbed.studies.study import StudyError
+    from testbed.studies.tune import TuneError
 
+    n = seeds if seeds is not None else (2 if quick else 5)
+    if n < 1:
+        _fail(f"--seeds {n}: must be >= 1")
+    if workers is not None and workers < 1:
+        _fail(f"--workers {workers}: must be >= 1")
     tests = only.split(",") if only else None
-    report = run_all(out, tests, duration, video)
+    cmd = "testbed reproduce" + ("" if len(sys.argv) <= 2 else " " + " ".join(sys.argv[2:]))
+    try:
+        report = run_all(out, tests, duration, video, seeds=n, workers=workers, tuned_dir=tuned_dir, command=cmd)
+    except (ScenarioError, StudyError, TuneError) as exc:
+        _fail(str(exc))
     typer.echo(f"wrote {report}")
 
 

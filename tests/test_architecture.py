@@ -29,7 +29,7 @@ LAYERS = {
     "identify": _BASE | {"plant", "world", "scenario", "sim", "logs", "viz"},
     "studies": _BASE | {"plant", "world", "scenario", "sim", "logs", "viz"},
     "regression": _BASE | {"plant", "world", "scenario", "sim", "logs", "viz"},
-    "reports": _BASE | {"plant", "world", "scenario", "sim", "logs", "viz"},
+    "reports": _BASE | {"plant", "world", "scenario", "sim", "logs", "viz", "studies"},
     "bench": _BASE | {"plant", "world", "scenario", "sim", "logs", "viz"},
     "check": _BASE | {"plant", "world", "scenario", "sim"},
     "api": _BASE | {"plant", "world", "scenario", "sim", "logs", "viz", "envs"},
