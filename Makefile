@@ -6,7 +6,7 @@ UV_VERSION := 0.13.15
 STAMP := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 
-.PHONY: venv run test bench lock clean
+.PHONY: venv run quick test bench lock clean
 
 venv: $(STAMP)
 
@@ -17,9 +17,13 @@ $(STAMP): requirements.lock pyproject.toml
 	$(VENV)/bin/uv pip install --python $(VENV)/bin/python --no-deps -e .
 	touch $(STAMP)
 
-# The main job.
+# The main job (5 replicates per test and variant; resumable: rerun after an interruption).
 run: venv
 	$(VENV)/bin/testbed reproduce --out out/reproduce
+
+# A first look: 2 replicates.
+quick: venv
+	$(VENV)/bin/testbed reproduce --quick --out out/reproduce_quick
 
 # The test suite.
 test: venv

@@ -47,9 +47,9 @@ The checks (``controllers.protocol.Controller`` states the contract):
 Measured (Table I design model, default settings, 2-core build machine, idle): position
 RMSE line / circle, heading RMSE line / circle, battery wall time
 
-    pi     0.014  / 0.0079 m    0.039  / 0.0026 rad     1.0 s
+    pi     0.020  / 0.021 m     0.047  / 0.0030 rad     2.1 s  (issue 14: rows 1-2, soft allocation)
     nmpc   3.6e-4 / 3.6e-4 m    2.5e-11 / 7.2e-5 rad    1.1 s
-    flmpc  1.7e-4 / 2.6e-3 m    3.9e-4 / 2.2e-5 rad     1.3 s
+    flmpc  7.0e-4 / 2.8e-3 m    6.9e-4 / 9.7e-5 rad     3.4 s  (issue 14: soft allocation)
     lqr    3.2e-10 / 1.7e-4 m   8.6e-11 / 4.9e-7 rad    1.3 s  (examples/custom_controller)
 
 (battery only; ``testbed check-controller`` adds ~1 s of imports). Median compute()

@@ -265,7 +265,7 @@ def run(scenario: str = typer.Argument(..., help="Registry name (testbed list) o
             _fail(str(exc))
         if missing:
             typer.echo(f"--tuned: no tuned settings for {', '.join(missing)} (testbed tune ...): hand-set")
-        set_ = list(set_) + extra
+        set_ = extra + list(set_)      # the user's --set wins over the tuned settings
     sc, text = _load_scenario(scenario, seed, set_)
     out_dir = out or Path("runs") / sc.name
     res = run_scenario(sc, text, out_dir, progress=True)
