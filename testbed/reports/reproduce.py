@@ -303,17 +303,22 @@ def tradeoff_figure(points: list[dict], path: Path) -> None:
                 fill = colours[c] if v == "tuned" else "none"
                 ax.scatter(xs, ys, s=26, marker=markers[v], facecolors=fill, edgecolors=colours[c],
                            label=f"{NAMES[c]} {v}")
-                ax.scatter([np.mean(xs)], [np.mean(ys)], s=140, marker=markers[v], facecolors=fill,
-                           edgecolors="k", linewidths=1.5)
+                ax.scatter([np.exp(np.mean(np.log(xs)))], [np.exp(np.mean(np.log(ys)))], s=170,
+                           marker=markers[v], facecolors=colours[c] if v == "tuned" else "white",
+                           edgecolors=colours[c], linewidths=2.5, zorder=3)
         ax.set_xscale("log")
         ax.set_yscale("log")
+        from matplotlib.ticker import NullFormatter
+
+        ax.xaxis.set_minor_formatter(NullFormatter())
+        ax.yaxis.set_minor_formatter(NullFormatter())
         ax.set_xlabel("thrust change (eq. 37), N")
         ax.set_ylabel("control RMSE (eq. 34), m")
         ax.set_title(f"{'S tests, nominal plant' if plant == 'nominal' else 'E tests, field plant'}")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7)
-    fig.suptitle("Tracking error against thrust change (small markers: one test and replicate; "
-                 "large: the mean; hollow hand-set, filled tuned)", fontsize=9)
+    fig.suptitle("Tracking error against thrust change (small markers: one test and replicate; large: their "
+                 "geometric mean; hollow hand-set, filled tuned, triangle hand-set with the lag model)", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
@@ -508,10 +513,10 @@ def reproduce(out: Path, tests=None, duration: float | None = None, video: bool 
         L.append("")
     L += ["## The paper's claims", "",
           "A claim holds when the 95 % interval of the paper's statistic (A in % of B) lies below 100 %, does not "
-          "hold when above, inconclusive otherwise. *seeds*: replicates in which it holds. *robust*: the verdicts "
+          "hold when above, inconclusive otherwise. *replicates*: in how many it holds. *robust*: the verdicts "
           "of geomean / median / floored. *draws*: fraction of pairs of tuning candidates (every feasible one, and "
           "the best 5) in which A scored better than B on that plant's tuning scenarios.", ""]
-    L += ["| claim | variant | A / B | verdict | seeds | robust | draws (all / best 5) |",
+    L += ["| claim | variant | A / B | verdict | replicates | robust | draws (all / best 5) |",
           "|---|---|---|---|---|---|---|"]
     verdicts = {}
     for text, plant, a, b in CLAIMS:
@@ -525,7 +530,8 @@ def reproduce(out: Path, tests=None, duration: float | None = None, video: bool 
             dall, d5 = draws_ordering(tuned, plant, a, b), draws_ordering(tuned, plant, a, b, 5)
             L.append(f"| {text} | {v} | {_ci((m, lo, hi))} | **{vd}** | {nh}/{len(c['per_seed'])} | {rob} | "
                      f"{_f(dall and 100 * dall)} % / {_f(d5 and 100 * d5)} % |")
-    L += ["", "Every ordering on both plants (A in % of B, the paper's statistic):", "",
+    L += ["", "Every ordering on both plants (A in % of B, the paper's statistic; verdict; replicates in which "
+          "it holds):", "",
           "| plant | A better than B | pairs | " + " | ".join(variants_cmp) + " |",
           "|---|---|---|" + "---|" * len(variants_cmp)]
     for pl, a, b, pairs, vs in ORDERINGS:
