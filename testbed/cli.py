@@ -1,7 +1,15 @@
-"""The ``testbed`` command line (typer). Bad input: one-line error, exit code 2, no output."""
+"""The ``testbed`` command line (typer). Bad input: one-line error, exit code 2, no output.
+
+Every layer raises :class:`testbed.errors.TestbedError` (or a subclass) for input it
+refuses; :class:`_OneLineErrors` turns it, a bad flag (typer's usage errors) and a
+controller spec the registry refuses into ``error: <one line>`` on stderr and exit code 2,
+in this one place, for every command. Commands validate their flags and output paths
+before they create anything, so a refused command writes nothing.
+"""
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 import sys
@@ -10,24 +18,123 @@ from pathlib import Path
 from typing import Optional
 
 import typer
+from typer.core import TyperGroup
 
-app = typer.Typer(add_completion=False, no_args_is_help=True,
+from testbed.errors import TestbedError, one_line
+
+BAD_INPUT = 2          # exit code of refused input
+INTERRUPTED = 130      # exit code after SIGINT / SIGTERM
+_BAD_PATH_ERRNOS = {errno.EACCES, errno.EPERM, errno.ENOENT, errno.ENOTDIR, errno.EISDIR, errno.EEXIST,
+                    errno.EROFS, errno.ENAMETOOLONG}
+
+
+def _error_line(exc: BaseException) -> tuple[str, int] | None:
+    """(one-line message, exit code) for the exceptions the CLI reports without a traceback;
+    None for anything else (a bug: its traceback is shown)."""
+    from typer._click.exceptions import ClickException, NoArgsIsHelpError, UsageError
+
+    # an exception class can only have been raised if its module was imported: no import here
+    spec_error = getattr(sys.modules.get("controllers.registry"), "ControllerSpecError", TestbedError)
+    render_error = getattr(sys.modules.get("testbed.viz.render"), "RenderError", TestbedError)
+
+    if isinstance(exc, NoArgsIsHelpError):
+        return None
+    if isinstance(exc, UsageError):
+        where = f"{exc.ctx.command_path}: " if exc.ctx is not None else ""
+        return f"{where}{exc.format_message()}", BAD_INPUT
+    if isinstance(exc, ClickException):
+        return exc.format_message(), exc.exit_code
+    if isinstance(exc, (TestbedError, spec_error)):
+        return str(exc), BAD_INPUT
+    if isinstance(exc, render_error):           # no working GL: not bad input, but no traceback either
+        return str(exc), 1
+    if isinstance(exc, OSError) and exc.filename is not None:
+        return (f"{exc.filename}: {exc.strerror or exc}",
+                BAD_INPUT if exc.errno in _BAD_PATH_ERRNOS else 1)
+    return None
+
+
+class _OneLineErrors(TyperGroup):
+    """The one place where refused input becomes ``error: <one line>`` and exit code 2 (see
+    the module docstring); also used by typer's CliRunner, which calls ``main`` too."""
+
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
+        from typer._click.exceptions import NoArgsIsHelpError
+
+        try:
+            rv = super().main(args=args, prog_name=prog_name, complete_var=complete_var,
+                              standalone_mode=False, **extra)
+            code = rv if isinstance(rv, int) else 0
+        except NoArgsIsHelpError as exc:
+            typer.echo(exc.ctx.get_help())
+            code = BAD_INPUT
+        except typer.Abort:
+            typer.echo("aborted", err=True)
+            code = 1
+        except Exception as exc:
+            line = _error_line(exc)
+            if line is None:
+                raise
+            typer.echo(f"error: {one_line(line[0])}", err=True)
+            code = line[1]
+        if standalone_mode:
+            sys.exit(code)
+        return code
+
+
+app = typer.Typer(cls=_OneLineErrors, add_completion=False, no_args_is_help=True,
                   help="Roboat formation-control testbed: MuJoCo plant, controllers, scenarios.")
 bench_app = typer.Typer(no_args_is_help=True, help="Benchmarks (ratios measured side by side).")
 app.add_typer(bench_app, name="bench")
 
 
-def _fail(msg: str, code: int = 2) -> None:
-    typer.echo(f"error: {msg}", err=True)
-    raise typer.Exit(code)
+def _out_dir(path: Path, flag: str = "--out") -> Path:
+    """Refuse an output folder that cannot be one (an existing file, below a file, not
+    writable) before anything is created."""
+    if path.exists() and not path.is_dir():
+        raise TestbedError(f"{flag} {path}: exists and is not a folder")
+    anc = path
+    while not anc.exists() and anc != anc.parent:
+        anc = anc.parent
+    if not anc.is_dir():
+        raise TestbedError(f"{flag} {path}: {anc} is not a folder")
+    if not os.access(anc, os.W_OK | os.X_OK):
+        raise TestbedError(f"{flag} {path}: {anc} is not writable")
+    return path
+
+
+def _out_file(path: Path, flag: str = "--out", suffixes: tuple[str, ...] = ()) -> Path:
+    """Refuse an output file name that cannot be one (a folder, below a file, not writable,
+    a suffix other than ``suffixes``) before anything is created."""
+    if path.is_dir() or not path.name:
+        raise TestbedError(f"{flag} {path}: is a folder; expected a file name")
+    if suffixes and path.suffix.lower() not in suffixes:
+        raise TestbedError(f"{flag} {path}: expected a file name ending in {' or '.join(suffixes)}")
+    _out_dir(path.parent, flag)
+    return path
+
+
+def _in_file(path: Path, what: str) -> Path:
+    if not path.is_file():
+        raise TestbedError(f"{path}: {'is a folder, not a file' if path.is_dir() else 'no such file'}; "
+                           f"expected {what}")
+    return path
 
 
 def _write_json_atomic(obj: dict, path: Path) -> None:
+    _write_text_atomic(json.dumps(obj, indent=2), path)
+
+
+def _write_text_atomic(text: str, path: Path) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    with os.fdopen(fd, "w") as fh:
-        json.dump(obj, fh, indent=2)
-    os.replace(tmp, path)
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
 
 
 @app.command()
@@ -48,22 +155,22 @@ def replay(
                                 write_state_mcap)
 
     try:
-        try:
-            init = [float(v) for v in initial.split(",")]
-        except ValueError:
-            raise InputError(f"--initial {initial!r}: expected 6 numbers x,y,psi,u,v,r") from None
-        if len(init) != 6:
-            raise InputError(f"--initial {initial!r}: expected 6 numbers x,y,psi,u,v,r")
-        if physics_dt is not None and not physics_dt > 0:
-            raise InputError(f"--physics-dt {physics_dt}: must be > 0 s")
-        effects = None
-        if field_effects is not None:
-            effects = tuple(e.strip() for e in field_effects.split(",") if e.strip())
-        times, u = read_thrust_csv(thrust)
-        rows, u_out = run_replay(times, u, duration, dt, plant, init, timestep=physics_dt, seed=seed,
-                                 effects=effects, return_thrust=True)
-    except InputError as exc:
-        _fail(str(exc))
+        init = [float(v) for v in initial.split(",")]
+    except ValueError:
+        raise InputError(f"--initial {initial!r}: expected 6 numbers x,y,psi,u,v,r") from None
+    if len(init) != 6:
+        raise InputError(f"--initial {initial!r}: expected 6 numbers x,y,psi,u,v,r")
+    if physics_dt is not None and not 0 < physics_dt < float("inf"):
+        raise InputError(f"--physics-dt {physics_dt}: must be a finite number > 0 s")
+    if seed < 0:
+        raise InputError(f"--seed {seed}: must be >= 0")
+    _out_file(out)
+    effects = None
+    if field_effects is not None:
+        effects = tuple(e.strip() for e in field_effects.split(",") if e.strip())
+    times, u = read_thrust_csv(thrust)
+    rows, u_out = run_replay(times, u, duration, dt, plant, init, timestep=physics_dt, seed=seed,
+                             effects=effects, return_thrust=True)
     if out.suffix.lower() == ".mcap":
         write_state_mcap(rows, u_out, out, {"thrust_file": str(thrust), "plant": plant, "seed": seed,
                                             "field_effects": field_effects or ("all" if plant == "field" else "")})
@@ -88,13 +195,13 @@ def excite(
     from testbed.identify.excitation import ExcitationError, excitation, write_thrust_csv
 
     try:
-        try:
-            f_min, f_max = (float(x) for x in band.split(","))
-        except ValueError:
-            raise ExcitationError(f"--band {band!r}: expected f_min,f_max in Hz") from None
-        times, u = excitation(kind, duration, seed, dt, amplitude, model, f_min=f_min, f_max=f_max, clock=clock)
-    except (ExcitationError, FileNotFoundError) as exc:
-        _fail(str(exc))
+        f_min, f_max = (float(x) for x in band.split(","))
+    except ValueError:
+        raise ExcitationError(f"--band {band!r}: expected f_min,f_max in Hz") from None
+    if seed < 0:
+        raise ExcitationError(f"--seed {seed}: must be >= 0")
+    _out_file(out)
+    times, u = excitation(kind, duration, seed, dt, amplitude, model, f_min=f_min, f_max=f_max, clock=clock)
     write_thrust_csv(times, u, out)
     typer.echo(f"wrote {out} ({len(times)} rows, {kind}, seed {seed}, peak {abs(u).max():.2f} N)")
 
@@ -115,20 +222,19 @@ def identify(
     from testbed.identify.fit import DiffSettings, IdentifyError, identify as run_identify, load_log, parse_options
     from testbed.identify.report import write_outputs
 
-    try:
-        opts = parse_options(options)
-        if bootstrap < 0:
-            raise IdentifyError(f"--bootstrap {bootstrap}: must be >= 0")
-        if window is not None and not window > 0:
-            raise IdentifyError(f"--window {window}: must be > 0 s")
-        if not segment > 0:
-            raise IdentifyError(f"--segment {segment}: must be > 0 s")
-        data = load_log(log, vessel, opts)
-        res = run_identify(data, opts, output_error, bootstrap, seed,
-                           None if window is None else DiffSettings(window), segment)
-    except IdentifyError as exc:
-        _fail(str(exc))
-    out_dir = out or log.parent / f"identify_{log.stem}"
+    opts = parse_options(options)
+    if bootstrap < 0:
+        raise IdentifyError(f"--bootstrap {bootstrap}: must be >= 0")
+    if seed < 0:
+        raise IdentifyError(f"--seed {seed}: must be >= 0")
+    if window is not None and not 0 < window < float("inf"):
+        raise IdentifyError(f"--window {window}: must be a finite number > 0 s")
+    if not 0 < segment < float("inf"):
+        raise IdentifyError(f"--segment {segment}: must be a finite number > 0 s")
+    out_dir = _out_dir(out or log.parent / f"identify_{log.stem}")
+    data = load_log(log, vessel, opts)
+    res = run_identify(data, opts, output_error, bootstrap, seed,
+                       None if window is None else DiffSettings(window), segment)
     if data.note:
         typer.echo(f"{log}: {data.note}")
     if res.settings.get("warning"):
@@ -157,8 +263,13 @@ def identify_study(
     """Identification study: nominal recovery, noisy coverage, field bias per effect, S3 KPI change."""
     from testbed.identify.study import run_study
 
-    if seeds < 1 or workers < 1 or duration <= 0 or bootstrap < 0:
-        _fail("--seeds and --workers must be >= 1, --duration > 0, --bootstrap >= 0")
+    if seeds < 1 or workers < 1 or not 0 < duration < float("inf") or bootstrap < 0 or excitation_seed < 0:
+        raise TestbedError(f"--seeds {seeds}, --workers {workers}, --duration {duration}, --bootstrap {bootstrap}, "
+                           f"--excitation-seed {excitation_seed}: --seeds and --workers must be >= 1, --duration a "
+                           "finite number > 0 s, --bootstrap and --excitation-seed >= 0")
+    if s3_duration is not None and not 0 < s3_duration < float("inf"):
+        raise TestbedError(f"--s3-duration {s3_duration}: must be a finite number > 0 s")
+    _out_dir(out)
     report = run_study(out, seeds, excitation_seed, duration, workers, bootstrap, not no_s3, s3_duration,
                        echo=typer.echo)
     typer.echo(f"wrote {report}")
@@ -171,6 +282,10 @@ def bench_plant(json_file: Optional[Path] = typer.Option(None, "--json", help="W
     """Steps/s of the plant with hydrodynamics vs the same MJCF bare, 1, 3 and 10 vessels."""
     from testbed.bench import plant as bp
 
+    if steps < 1 or rounds < 1:
+        raise TestbedError(f"--steps {steps}, --rounds {rounds}: must be >= 1")
+    if json_file:
+        _out_file(json_file, "--json")
     res = bp.run(steps=steps, rounds=rounds)
     for n, r in res["vessels"].items():
         typer.echo(f"{n:>3} vessel(s): bare {r['bare_steps_per_s']:9.0f} steps/s   "
@@ -190,6 +305,8 @@ def bench_controllers(json_file: Optional[Path] = typer.Option(None, "--json", h
     """Median and p99 solve times of NMPC, FL-MPC + allocation, MILP and PI on the design model."""
     from controllers import bench
 
+    if json_file:
+        _out_file(json_file, "--json")
     res = bench.run()
     for k in ("nmpc", "flmpc", "milp", "pi"):
         if k in res:
@@ -207,15 +324,12 @@ def bench_controllers(json_file: Optional[Path] = typer.Option(None, "--json", h
 
 
 def _load_scenario(scenario: str, seed: Optional[int], overrides: list[str]):
-    from testbed.scenario.schema import ScenarioError, load
+    from testbed.scenario.schema import load
 
     ov = list(overrides or [])
     if seed is not None:
         ov.append(f"seed={seed}")
-    try:
-        return load(scenario, ov)
-    except ScenarioError as exc:
-        _fail(str(exc))
+    return load(scenario, ov)
 
 
 @app.command("list")
@@ -239,7 +353,8 @@ def schema(out: Optional[Path] = typer.Option(None, "--out", help="Write the JSO
 
     text = schema_text()
     if out:
-        out.write_text(text)
+        _out_file(out)
+        _write_text_atomic(text, out)
     else:
         typer.echo(text)
 
@@ -253,20 +368,19 @@ def run(scenario: str = typer.Argument(..., help="Registry name (testbed list) o
     """Run a scenario: run.mcap, kpis.json and plots in the output folder."""
     from testbed.sim.runner import run_scenario
 
+    if out is not None:
+        _out_dir(out)
     sc, text = _load_scenario(scenario, seed, set_)
-    out_dir = out or Path("runs") / sc.name
+    out_dir = _out_dir(out or Path("runs") / sc.name)
     res = run_scenario(sc, text, out_dir, progress=True)
     k = res.kpis
     typer.echo(f"{sc.name}: status {res.status}, sim {k['sim_time_s']:.1f} s in {k['wall_time_s']:.1f} s "
                f"(x{k['real_time_factor']:.1f} real time); min separation {k['min_separation']:.2f} m; "
                f"contacts vessel {k['vessel_contacts']} wall {k['wall_contacts']} obstacle {k['obstacle_contacts']}")
     if video:
-        from testbed.viz.render import RenderError, render_run
+        from testbed.viz.render import render_run
 
-        try:
-            render_run(out_dir / "run.mcap", out_dir / "video.mp4")
-        except RenderError as exc:
-            _fail(str(exc), 1)
+        render_run(out_dir / "run.mcap", out_dir / "video.mp4")     # RenderError: one line, exit 1
     typer.echo(f"wrote {out_dir}")
     raise typer.Exit(res.exit_code)
 
@@ -282,41 +396,37 @@ def rerun(mcap: Path = typer.Argument(..., help="A run.mcap written by testbed r
     refused unless ``--trust-code`` is given: rerunning would import and run that code."""
     from pydantic import ValidationError
 
-    from testbed.logs.log_reader import read_run
+    from testbed.logs.log_reader import LogError, read_run
     from testbed.sim.runner import run_scenario
     from testbed.scenario.schema import (Scenario, ScenarioError, check_semantics, describe_validation_error,
                                          outside_code)
+    from testbed.errors import yaml_problem
     import yaml
 
-    if not mcap.is_file():
-        _fail(f"{mcap}: {'not a file' if mcap.exists() else 'no such file'}")
-    try:
-        rec = read_run(mcap)
-    except OSError as exc:
-        _fail(f"{mcap}: cannot read: {exc.strerror or exc}")
-    except Exception as exc:          # not an MCAP file, or one the reader cannot make sense of
-        why = str(exc).removeprefix(f"{mcap}: ") or type(exc).__name__
-        _fail(f"{mcap}: not a readable run log: {why}")
+    _in_file(mcap, "a run.mcap written by testbed run")
+    if out is not None:
+        _out_dir(out)
+    rec = read_run(mcap)                       # LogError: empty, not MCAP, undecodable
     if not rec.complete:
-        _fail(f"{mcap}: not a complete run log ({rec.error}); only a finished testbed run can be rerun")
+        raise LogError(f"{mcap}: not a complete run log ({rec.error}); only a finished testbed run can be rerun")
     text = rec.metadata.get("scenario_yaml")
     if not text:
-        _fail(f"{mcap}: metadata 'run' has no scenario_yaml (not a log written by testbed run)")
+        raise LogError(f"{mcap}: metadata 'run' has no scenario_yaml (not a log written by testbed run)")
     try:                              # schema only: check_semantics would import controller code
         sc = Scenario.model_validate(yaml.safe_load(text))
     except ValidationError as exc:
-        _fail(f"{mcap}: stored scenario invalid: {describe_validation_error(exc)}")
-    except (yaml.YAMLError, ValueError) as exc:
-        _fail(f"{mcap}: stored scenario invalid: {exc}")
+        raise LogError(f"{mcap}: stored scenario invalid: {describe_validation_error(exc)}") from None
+    except yaml.YAMLError as exc:
+        raise LogError(f"{mcap}: stored scenario invalid: {yaml_problem(exc)}") from None
     specs = outside_code(sc)
     if specs and not trust_code:
-        _fail(f"{mcap}: the stored scenario names outside controller code: {', '.join(specs)}; "
-              "rerunning imports and runs it: give --trust-code to run it (only for logs you trust)")
+        raise TestbedError(f"{mcap}: the stored scenario names outside controller code: {', '.join(specs)}; "
+                           "rerunning imports and runs it: give --trust-code to run it (only for logs you trust)")
     try:
         check_semantics(sc, str(mcap))
-    except (ScenarioError, ValueError) as exc:
-        _fail(f"{mcap}: stored scenario invalid: {exc}")
-    out_dir = out or mcap.parent / "rerun"
+    except ScenarioError as exc:
+        raise LogError(f"{mcap}: stored scenario invalid: {exc}") from None
+    out_dir = _out_dir(out or mcap.parent / "rerun")
     res = run_scenario(sc, text, out_dir, progress=True)
     typer.echo(f"reran {sc.name} seed {sc.seed} into {out_dir}: status {res.status}")
     raise typer.Exit(res.exit_code)
@@ -334,32 +444,33 @@ def check_controller_cmd(
     Exit 0 if every check passes, 1 naming the failing checks, 2 for a bad spec or settings."""
     from controllers import conformance
     from controllers.registry import ControllerSpecError
+    from testbed.errors import read_text
 
     st = None
+    if json_file:
+        _out_file(json_file, "--json")
     if settings is not None:
         src, text = "--settings", settings
-        if not settings.lstrip().startswith("{") and Path(settings).is_file():
+        if not settings.lstrip().startswith(("{", "[")) and (Path(settings).exists()
+                                                            or settings.lower().endswith(".json")):
             src = settings
-            try:
-                text = Path(settings).read_text()
-            except (OSError, UnicodeDecodeError) as exc:
-                _fail(f"{settings}: cannot read: {exc}")
+            text = read_text(Path(settings), TestbedError, "a JSON object of controller settings")
         try:
             st = json.loads(text)
         except json.JSONDecodeError as exc:
-            _fail(f"{src}: not valid JSON: {exc}")
+            raise TestbedError(f"{src}: not valid JSON: {exc}") from None
         if not isinstance(st, dict):
-            _fail(f"{src}: expected a JSON object of settings, got {type(st).__name__}")
+            raise TestbedError(f"{src}: expected a JSON object of settings, got {type(st).__name__}")
     from controllers.fossen import FossenParams
     from testbed.resources import vessel_dir
 
     params = FossenParams.from_yaml(vessel_dir("roboat") / "params.yaml")
     try:
         report = conformance.check_controller(spec, st, params)
-    except ControllerSpecError as exc:
-        _fail(str(exc))
-    except (ValueError, TypeError) as exc:
-        _fail(f"--settings: {exc}")
+    except ControllerSpecError:
+        raise                                   # one line, exit 2 (_OneLineErrors)
+    except (ValueError, TypeError) as exc:      # the settings the controller's Settings refuse
+        raise TestbedError(f"--settings: {exc}") from None
     typer.echo(report.table())
     if json_file:
         _write_json_atomic(report.to_dict(), json_file)
@@ -376,8 +487,15 @@ def reproduce(out: Path = typer.Option(Path("out/reproduce"), "--out", help="Out
     """Run S1-S6 and E2-E6 and write report.md beside the paper's numbers (a still per test)."""
     from testbed.reports.reproduce import reproduce as run_all
 
-    tests = only.split(",") if only else None
-    report = run_all(out, tests, duration, video)
+    tests = None
+    if only is not None:
+        tests = [t.strip() for t in only.split(",") if t.strip()]
+        if not tests:
+            raise TestbedError(f"--only {only!r}: expected comma-separated test names, e.g. S1,S2")
+    if duration is not None and not 0 < duration < float("inf"):
+        raise TestbedError(f"--duration {duration}: must be a finite number > 0 s")
+    _out_dir(out)
+    report = run_all(out, tests, duration, video)      # every test is loaded before anything is written
     typer.echo(f"wrote {report}")
 
 
@@ -389,22 +507,21 @@ def render(mcap: Path = typer.Argument(..., help="A run.mcap written by testbed 
            fps: int = typer.Option(30, "--fps", help="Frames per second of the video"),
            speed: float = typer.Option(4.0, "--speed", help="Simulated seconds per video second")) -> None:
     """Render a logged run offscreen (MuJoCo, EGL or OSMesa) from its states, without physics."""
-    from testbed.viz.render import RenderError, render_run
+    from testbed.viz.render import render_run
 
-    if not mcap.is_file():
-        _fail(f"{mcap}: no such file")
     try:
         w, h = (int(v) for v in size.lower().split("x"))
     except ValueError:
-        _fail(f"--size {size!r}: expected WIDTHxHEIGHT, e.g. 1280x720")
-    if fps <= 0 or speed <= 0 or w <= 0 or h <= 0:
-        _fail("--fps, --speed and --size must be positive")
-    try:
-        info = render_run(mcap, out, camera=camera, size=(w, h), fps=fps, speed=speed)
-    except ValueError as exc:
-        _fail(str(exc))
-    except RenderError as exc:
-        _fail(str(exc), 1)
+        raise TestbedError(f"--size {size!r}: expected WIDTHxHEIGHT, e.g. 1280x720") from None
+    if w <= 0 or h <= 0 or w % 2 or h % 2 or w > 8192 or h > 8192:
+        raise TestbedError(f"--size {size!r}: width and height must be even numbers in 2..8192 (yuv420p)")
+    if fps <= 0 or fps > 240:
+        raise TestbedError(f"--fps {fps}: must be in 1..240")
+    if not 0 < speed < float("inf"):
+        raise TestbedError(f"--speed {speed}: must be a finite number > 0")
+    _out_file(out, suffixes=(".mp4",))
+    _in_file(mcap, "a run.mcap written by testbed run")
+    info = render_run(mcap, out, camera=camera, size=(w, h), fps=fps, speed=speed)   # RenderError: exit 1
     typer.echo(f"wrote {out} ({info.get('frames', '?')} frames)")
 
 
@@ -412,8 +529,12 @@ def render(mcap: Path = typer.Argument(..., help="A run.mcap written by testbed 
 def bench_render(mcap: Optional[Path] = typer.Argument(None, help="Run to render (default: a short S1 run)."),
                  json_file: Optional[Path] = typer.Option(None, "--json", help="Write the figures here.")) -> None:
     """Rendering frames/s at 640x480 and 1280x720 (render only, and render + encode)."""
-    from testbed.viz.render import bench_render as br
+    from testbed.viz.render import bench_render as br, load_view
 
+    if json_file:
+        _out_file(json_file, "--json")
+    if mcap is not None:
+        load_view(_in_file(mcap, "a run.mcap written by testbed run"))    # refuse a bad log before measuring
     res = br(mcap)
     typer.echo(json.dumps(res, indent=2, default=str))
     if json_file:
@@ -426,12 +547,12 @@ def regress(update: bool = typer.Option(False, "--update", help="Rewrite the bas
             out: Path = typer.Option(Path("out/regress"), "--out", help="Runs and summary.md go here."),
             artifacts: Optional[Path] = typer.Option(None, "--artifacts", help="Keep run.mcap and a video of each failing scenario here.")) -> None:
     """Run the regression set (scenarios/regression/set.yaml) and compare with the committed baselines."""
-    from testbed.regression.regress import RegressionError, regress as run_regress
+    from testbed.regression.regress import regress as run_regress
 
-    try:
-        report = run_regress(update=update, only=only, out_dir=out, artifacts_dir=artifacts, echo=typer.echo)
-    except RegressionError as exc:
-        _fail(str(exc))
+    _out_dir(out)
+    if artifacts is not None:
+        _out_dir(artifacts, "--artifacts")
+    report = run_regress(update=update, only=only, out_dir=out, artifacts_dir=artifacts, echo=typer.echo)
     raise typer.Exit(report.exit_code)
 
 
@@ -441,27 +562,39 @@ def sweep_cmd(study: Path = typer.Argument(..., help="Study YAML (scenarios/stud
               workers: Optional[int] = typer.Option(None, "--workers", help="Worker processes (default: CPU count)."),
               scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask: 'local' or tcp://host:port."),
               max_runs: Optional[int] = typer.Option(None, "--max-runs", help="Start at most N runs now."),
-              no_report: bool = typer.Option(False, "--no-report", help="Skip report.md.")) -> None:
-    """Model-mismatch sweep: plan, run in parallel (resumable), export Parquet, write report.md."""
+              no_report: bool = typer.Option(False, "--no-report", help="Skip report.md."),
+              retry_crashed: bool = typer.Option(False, "--retry-crashed", help="Rerun the runs recorded as "
+                                                 "'crashed' (their worker died); by default a resume skips them."),
+              retry_errors: bool = typer.Option(False, "--retry-errors", help="Rerun the runs recorded as "
+                                                "'error' (they raised).")) -> None:
+    """Model-mismatch sweep: plan, run in parallel (resumable), export Parquet, write report.md.
+
+    Ctrl-C or SIGTERM abandons the runs in flight (a resume reruns them) and stops every
+    worker; a second Ctrl-C kills them at once. A run whose worker dies is recorded as
+    'crashed' with the signal or exit code and the command that reproduces it."""
     import logging
 
-    from testbed.studies.study import StudyError
     from testbed.studies.sweep import sweep
 
+    if workers is not None and workers < 1:
+        raise TestbedError(f"--workers {workers}: must be >= 1")
+    if max_runs is not None and max_runs < 0:
+        raise TestbedError(f"--max-runs {max_runs}: must be >= 0")
+    if scheduler is not None and scheduler.strip() and scheduler != "local" and "://" not in scheduler:
+        raise TestbedError(f"--scheduler {scheduler!r}: expected 'local' or a scheduler address tcp://host:port")
+    _out_dir(out)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
-    try:
-        res = sweep(study, out, workers=workers, scheduler=scheduler, progress=True, max_runs=max_runs)
-    except StudyError as exc:
-        _fail(str(exc))
-    except RuntimeError as exc:
-        _fail(str(exc), 1)
+    res = sweep(study, out, workers=workers, scheduler=scheduler, progress=True, max_runs=max_runs,
+                retry_errors=retry_errors, retry_crashed=retry_crashed)
     if not no_report and res.records:
         from testbed.studies.report import report
 
         typer.echo(f"wrote {report(out)}")
-    typer.echo(f"{res.ran} ran, {res.skipped} skipped, {res.remaining} remaining, {res.failed} failing "
-               f"({res.runs_per_minute:.1f} runs/min)")
-    raise typer.Exit(0 if res.complete else 1)
+    typer.echo(f"{res.ran} ran, {res.skipped} skipped, {res.remaining} remaining, {res.failed} failing, "
+               f"{res.crashed} crashed ({res.runs_per_minute:.1f} runs/min)"
+               + (f"; interrupted ({res.interrupted}): {res.abandoned} run(s) in flight abandoned, a resume "
+                  "reruns them" if res.interrupted else ""))
+    raise typer.Exit(INTERRUPTED if res.interrupted else 0 if res.complete else 1)
 
 
 @app.command()
@@ -470,6 +603,9 @@ def demo(out: Path = typer.Option(Path("out/demo"), "--out", help="Output folder
     """Open-loop demo: plant against design model under a random thrust sequence; writes a plot."""
     from testbed.reports.demo import run_demo
 
+    if seed < 0:
+        raise TestbedError(f"--seed {seed}: must be >= 0")
+    _out_dir(out)
     paths = run_demo(out, seed)
     for p in paths:
         typer.echo(f"wrote {p}")
@@ -478,8 +614,8 @@ def demo(out: Path = typer.Option(Path("out/demo"), "--out", help="Output folder
 def main() -> None:
     try:
         app()
-    except KeyboardInterrupt:
-        sys.exit(130)
+    except KeyboardInterrupt:          # outside a command (typer turns one inside into exit 130)
+        sys.exit(INTERRUPTED)
 
 
 if __name__ == "__main__":

@@ -17,7 +17,7 @@ ALLOWED_CONTROLLER_MODULES_IN_TESTBED = ("controllers.protocol", "controllers.re
                                          "controllers.conformance")
 
 # subpackage (or top-level module) of testbed -> what it may import from testbed
-_BASE = {"resources", "machine", "__version__"}
+_BASE = {"resources", "machine", "errors", "workers", "__version__"}
 LAYERS = {
     "plant": _BASE,
     "world": _BASE | {"plant"},
@@ -33,7 +33,7 @@ LAYERS = {
     "bench": _BASE | {"plant", "world", "scenario", "sim", "logs", "viz"},
     "check": _BASE | {"plant", "world", "scenario", "sim"},
     "api": _BASE | {"plant", "world", "scenario", "sim", "logs", "viz", "envs"},
-    "resources": set(), "machine": set(), "__init__": {"api", "sim", "envs"},
+    "resources": set(), "machine": set(), "errors": set(), "workers": set(), "__init__": {"api", "sim", "envs"},
     "cli": None,          # the CLI may import anything
     "__main__": {"cli"},
 }

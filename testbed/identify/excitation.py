@@ -50,6 +50,8 @@ from pathlib import Path
 
 import numpy as np
 
+from testbed.errors import TestbedError
+
 KINDS = ("multisine", "prbs")
 DEFAULT_AMPLITUDE = {"multisine": 0.3, "prbs": 0.2}
 """Largest thruster peak as a fraction of the thrust limit (PRBS has crest factor 1, a
@@ -63,7 +65,7 @@ _PRBS_TAPS = {10: (10, 7), 11: (11, 9), 12: (12, 11, 10, 4), 13: (13, 12, 11, 8)
               15: (15, 14), 16: (16, 15, 13, 4), 17: (17, 14), 18: (18, 11)}
 
 
-class ExcitationError(ValueError):
+class ExcitationError(TestbedError):
     """Bad excitation settings; the message names the option."""
 
 

@@ -95,6 +95,7 @@ from typing import Sequence
 import numpy as np
 
 from controllers.fossen import FossenParams
+from testbed.errors import TestbedError
 from testbed.logs.csv_io import check_increasing, parse_numbers, read_rows
 
 BASE = ("m11", "m22", "m33", "Xu", "Yv", "Nr")
@@ -108,7 +109,7 @@ CSV_REQUIRED = ("t", "x", "y", "psi", "u1", "u2", "u3", "u4")
 CSV_OPTIONAL = ("u", "v", "r")
 
 
-class IdentifyError(ValueError):
+class IdentifyError(TestbedError):
     """Bad input to the identification: the message names the file, field and what is missing."""
 
 
@@ -203,10 +204,7 @@ def read_mcap_log(path: str | Path, vessel: str | None = None) -> IdLog:
     from testbed.logs.log_reader import read_run
 
     path = Path(path)
-    try:
-        rec = read_run(path)
-    except (OSError, ValueError) as exc:
-        raise IdentifyError(f"{path}: cannot read the MCAP: {exc}") from None
+    rec = read_run(path)                 # LogError (a TestbedError) for a file that is not a log
     vessels = rec.vessels
     if not vessels:
         raise IdentifyError(f"{path}: no /<vessel>/state topic (testbed.VesselState) in the log")
@@ -252,9 +250,13 @@ def load_log(path: str | Path, vessel: str | None = None, options: Sequence[str]
     """Read and validate a log (CSV or MCAP); raise IdentifyError naming what is wrong."""
     path = Path(path)
     if not path.is_file():
-        raise IdentifyError(f"{path}: no such file")
-    with path.open("rb") as fh:
-        head = fh.read(8)
+        raise IdentifyError(f"{path}: {'is a folder, not a file' if path.is_dir() else 'no such file'}; expected "
+                            "an MCAP run log or a CSV t,x,y,psi,u1,u2,u3,u4")
+    try:
+        with path.open("rb") as fh:
+            head = fh.read(8)
+    except OSError as exc:
+        raise IdentifyError(f"{path}: cannot read: {exc.strerror or exc}") from None
     from testbed.logs.log_reader import MAGIC
 
     if head == MAGIC:

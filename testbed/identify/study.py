@@ -29,12 +29,12 @@ from __future__ import annotations
 import json
 import math
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
 from testbed.identify.fit import BASE, IdLog, Model, identify
+from testbed.workers import pmap
 from testbed.identify.report import _jsonable
 
 FIELD_CASES = (("current", ("current",)), ("wind", ("wind",)), ("thruster lag", ("thrusters",)),
@@ -185,8 +185,7 @@ def run_study(out: Path, seeds: int = 20, excitation_seed: int = 0, duration: fl
     echo(f"coverage: {seeds} seeds with sensor noise, {workers} worker(s)")
     t0 = time.perf_counter()
     if workers > 1 and seeds > 1:
-        with ProcessPoolExecutor(workers) as pool:
-            runs = list(pool.map(_coverage_run, range(1, seeds + 1), [duration] * seeds, [bootstrap] * seeds))
+        runs = pmap(_coverage_run, [(s, duration, bootstrap) for s in range(1, seeds + 1)], workers)
     else:
         runs = [_coverage_run(s, duration, bootstrap) for s in range(1, seeds + 1)]
     oe = np.array([r["oe"] for r in runs])
@@ -232,8 +231,7 @@ def run_study(out: Path, seeds: int = 20, excitation_seed: int = 0, duration: fl
         args = [list(a) for a in zip(*jobs)]
         args.insert(3, [s3_duration] * len(jobs))
         if workers > 1:
-            with ProcessPoolExecutor(min(workers, len(jobs))) as pool:
-                s3runs = list(pool.map(_s3_run, *args))
+            s3runs = pmap(_s3_run, list(zip(*args)), min(workers, len(jobs)))
         else:
             s3runs = [_s3_run(*a) for a in zip(*args)]
         study["s3"] = s3runs

@@ -13,15 +13,17 @@ from pathlib import Path
 
 import numpy as np
 
+from testbed.errors import read_text
+
 
 def read_rows(path: Path, expected: str, error: type[Exception]) -> tuple[list[str], list[list[str]]]:
     """(stripped header, data rows) of a CSV; blank lines are skipped. ``expected``: the
     header named in the error for an empty file."""
+    text = read_text(path, error, f"a CSV with header {expected}")
     try:
-        text = path.read_text()
-    except OSError as exc:
-        raise error(f"{path}: cannot read: {exc.strerror}") from None
-    rows = [r for r in csv.reader(io.StringIO(text)) if any(c.strip() for c in r)]
+        rows = [r for r in csv.reader(io.StringIO(text)) if any(c.strip() for c in r)]
+    except csv.Error as exc:
+        raise error(f"{path}: not a readable CSV: {exc}") from None
     if not rows:
         raise error(f"{path}: empty file; expected header {expected}")
     return [c.strip() for c in rows[0]], rows[1:]

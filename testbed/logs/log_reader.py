@@ -34,6 +34,8 @@ from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
 from mcap.records import Attachment, Channel, Chunk, Message, Metadata, Schema
 
+from testbed.errors import TestbedError, one_line
+
 try:  # both are dependencies of the mcap reader; import lazily so a missing one only hurts
     import zstandard
 except ImportError:  # pragma: no cover
@@ -49,7 +51,12 @@ MAGIC = b"\x89MCAP0\r\n"
 STATE_FIELDS = ("t", "x", "y", "psi", "u", "v", "r")
 LOG_LEVELS = {0: "unknown", 1: "debug", 2: "info", 3: "warning", 4: "error", 5: "fatal"}
 
-__all__ = ["ChannelInfo", "Event", "RunRecord", "read_run", "decode_log", "decode_frame_transform"]
+__all__ = ["ChannelInfo", "Event", "LogError", "RunRecord", "read_run", "decode_log", "decode_frame_transform"]
+
+
+class LogError(TestbedError):
+    """A file that is not a readable run log (empty, not MCAP, undecodable messages, or
+    without what the command needs); the message names the file."""
 
 
 @dataclass(frozen=True)
@@ -240,9 +247,18 @@ def read_run(path: str | Path, *, validate_crcs: bool = True) -> RunRecord:
         the damaged tail of the file).
     """
     path = Path(path)
-    data = path.read_bytes()
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise LogError(f"{path}: no such file; expected an MCAP run log") from None
+    except IsADirectoryError:
+        raise LogError(f"{path}: is a folder, not a file; expected an MCAP run log") from None
+    except OSError as exc:
+        raise LogError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    if not data:
+        raise LogError(f"{path}: empty file; expected an MCAP run log")
     if not data.startswith(MAGIC):
-        raise ValueError(f"{path}: not an MCAP file (bad magic)")
+        raise LogError(f"{path}: not an MCAP file (bad magic); expected an MCAP run log")
 
     schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
@@ -326,7 +342,13 @@ def read_run(path: str | Path, *, validate_crcs: bool = True) -> RunRecord:
     complete = data_end and error is None and data.endswith(MAGIC) and len(data) >= 2 * len(MAGIC)
     if error is None and not complete:
         error = "no DataEnd/footer: file was not closed"
-    return _assemble(path, schemas, channels, metadata_records, attachments, media_types, messages, complete, error)
+    try:
+        return _assemble(path, schemas, channels, metadata_records, attachments, media_types, messages, complete,
+                         error)
+    except (ValueError, TypeError, KeyError, AttributeError, IndexError, struct.error) as exc:
+        # a well-framed MCAP whose messages are not what the testbed writes (a foreign log)
+        raise LogError(f"{path}: messages cannot be decoded as a testbed run log: "
+                       f"{type(exc).__name__}: {one_line(exc)}") from None
 
 
 def _assemble(path, schemas, channels, metadata_records, attachments, media_types, messages, complete, error):

@@ -27,8 +27,10 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from testbed.errors import TestbedError
 
-class MapError(ValueError):
+
+class MapError(TestbedError):
     """A map file is invalid; the message names the file and the field."""
 
 

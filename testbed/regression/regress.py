@@ -35,6 +35,7 @@ import numpy as np
 import yaml
 
 from testbed import resources
+from testbed.errors import TestbedError, load_yaml
 
 FORMAT = "roboat-regression-baseline/1"
 VERSION_PACKAGES = ("mujoco", "casadi", "osqp", "highspy", "numpy", "scipy", "dm-control")
@@ -74,7 +75,7 @@ INFO_KEYS = ("wall_time_s", "real_time_factor")
 INFO_SOLVER_KEYS = ("p99_ms", "max_ms")
 
 
-class RegressionError(ValueError):
+class RegressionError(TestbedError):
     """Bad set file or unknown entry name (the CLI turns it into exit code 2)."""
 
 
@@ -126,10 +127,7 @@ def _tol_list(obj, where: str) -> list[tuple[str, dict]]:
 def load_set(path: Path | None = None) -> list[Entry]:
     """Entries of the regression set file (defaults' overrides first, then the entry's)."""
     path = Path(path or default_set_file())
-    try:
-        data = yaml.safe_load(path.read_text())
-    except (OSError, yaml.YAMLError) as exc:
-        raise RegressionError(f"{path}: cannot read the regression set: {exc}") from None
+    data = load_yaml(path, RegressionError, "the regression set")
     if not isinstance(data, dict) or not isinstance(data.get("entries"), list):
         raise RegressionError(f"{path}: expected a mapping with an 'entries' list")
     defaults = data.get("defaults") or {}
@@ -699,6 +697,9 @@ def regress(update: bool = False, only=None, out_dir: Path = Path("out/regress")
             echo(format_result(res))
             continue
         wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        if rr.status == "interrupted":     # Ctrl-C / SIGTERM: no baseline or verdict from a partial run
+            echo(f"{e.name}: interrupted; stopping (nothing compared or written for it)")
+            raise KeyboardInterrupt
         old = None
         old_error = None
         if bpath.is_file():

@@ -102,13 +102,17 @@ def reproduce(out: Path, tests=None, duration: float | None = None, video: bool 
     from testbed.scenario.schema import load
 
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     tests = list(tests) if tests else list(S_TESTS + E_TESTS)
+    ov = [f"timing.duration={duration}"] if duration else []
+    loaded = {name: load(name, ov) for name in tests}     # every test refused before anything is written
+    out.mkdir(parents=True, exist_ok=True)
     results, plants, media = {}, {}, {}
     for name in tests:
-        ov = [f"timing.duration={duration}"] if duration else []
-        sc, text = load(name, ov)
+        sc, text = loaded[name]
         res = run_scenario(sc, text, out / name, progress=True)
+        if res.status == "interrupted":      # Ctrl-C / SIGTERM: stop here, no report from a partial matrix
+            print(f"{name}: interrupted; stopping (no report written)", flush=True)
+            raise KeyboardInterrupt
         results[name] = res.kpis
         plants[name] = sc.plant.fidelity
         media[name] = _media(out / name, res.kpis["sim_time_s"], video)

@@ -23,14 +23,15 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from testbed import resources
+from testbed.errors import TestbedError, load_yaml, read_text
 
 
-class ScenarioError(ValueError):
+class ScenarioError(TestbedError):
     """Bad scenario input: the message names the file and the field."""
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class CircleSpec(_Strict):
@@ -90,7 +91,7 @@ class ControllerSpec(_Strict):
     """Which controller a vessel sails: a registry name, ``package.module:ClassName``, or a
     class in a Python file next to the scenario (controllers/registry.py explains each)."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True, allow_inf_nan=False)
     name: Optional[str] = Field(None, description="Controller: a built-in (pi, nmpc, flmpc), an installed plug-in "
                                                   "(entry-point group roboat_testbed.controllers) or "
                                                   "'package.module:ClassName'")
@@ -274,7 +275,7 @@ def resolve(name_or_path: str) -> Path:
     p = Path(name_or_path)
     if p.suffix in (".yaml", ".yml") or p.exists():
         if not p.is_file():
-            raise ScenarioError(f"{p}: no such scenario file")
+            raise ScenarioError(f"{p}: {'is a folder, not' if p.is_dir() else 'no such'} scenario file")
         return p
     reg = registry()
     if name_or_path not in reg:
@@ -319,15 +320,12 @@ def _deep_merge(a: dict, b: dict) -> dict:
 
 def _load_raw(path: Path, seen: tuple = ()) -> dict:
     if path.resolve() in seen:
-        raise ScenarioError(f"{path}: 'extends' cycle")
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise ScenarioError(f"{path}: not valid YAML: {exc}") from None
-    except OSError as exc:
-        raise ScenarioError(f"{path}: cannot read: {exc.strerror}") from None
+        chain = " -> ".join(p.name for p in seen + (path.resolve(),))
+        raise ScenarioError(f"{path}: extends: cycle ({chain})")
+    data = load_yaml(path, ScenarioError, "a scenario YAML")
     if not isinstance(data, dict):
-        raise ScenarioError(f"{path}: expected a mapping at the top level")
+        raise ScenarioError(f"{path}: expected a mapping at the top level (a scenario YAML), "
+                            f"got {type(data).__name__ if data is not None else 'an empty file'}")
     _resolve_design_models(data, path.parent)
     ext = data.pop("extends", None)
     merged: dict = {}
@@ -337,6 +335,8 @@ def _load_raw(path: Path, seen: tuple = ()) -> dict:
         target = path.parent / e
         if not target.is_file() and not Path(e).suffix and e in registry():
             target = registry()[e]            # a registry name (e.g. extends: S3)
+        if not target.is_file():
+            raise ScenarioError(f"{path}: extends: '{e}': no such file next to it and no registered scenario")
         merged = _deep_merge(merged, _load_raw(target, seen + (path.resolve(),)))
     return _deep_merge(merged, data)
 
@@ -371,30 +371,25 @@ def read_design_model(path: str | Path) -> dict[str, float]:
     """The parameters of a design-model params.json (testbed identify); ValueError naming the
     file and the key when it is unreadable or holds a key the design model does not have."""
     path = Path(path)
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise ValueError(f"{path}: no such file") from None
-    except OSError as exc:
-        raise ValueError(f"{path}: cannot read: {exc.strerror}") from None
+    text = read_text(path, TestbedError, "a params.json (testbed identify)")
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
-        raise ValueError(f"{path}: not valid JSON: {exc}") from None
+        raise TestbedError(f"{path}: not valid JSON: {exc}") from None
     if not isinstance(data, dict):
-        raise ValueError(f"{path}: expected a JSON object of parameter names to values")
+        raise TestbedError(f"{path}: expected a JSON object of parameter names to values")
     if not data:
-        raise ValueError(f"{path}: no parameters; expected some of {', '.join(DESIGN_MODEL_KEYS)}")
+        raise TestbedError(f"{path}: no parameters; expected some of {', '.join(DESIGN_MODEL_KEYS)}")
     out = {}
     for k, val in data.items():
         if k in _IDENTIFICATION_ONLY:
-            raise ValueError(f"{path}: key '{k}' ({_IDENTIFICATION_ONLY[k]}, an identification option) is not "
-                             "part of the linear design model of controllers/fossen.py; identify without "
-                             "--options, or remove the key")
+            raise TestbedError(f"{path}: key '{k}' ({_IDENTIFICATION_ONLY[k]}, an identification option) is not "
+                               "part of the linear design model of controllers/fossen.py; identify without "
+                               "--options, or remove the key")
         if k not in DESIGN_MODEL_KEYS:
-            raise ValueError(f"{path}: unknown key '{k}'; allowed: {', '.join(DESIGN_MODEL_KEYS)}")
+            raise TestbedError(f"{path}: unknown key '{k}'; allowed: {', '.join(DESIGN_MODEL_KEYS)}")
         if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val):
-            raise ValueError(f"{path}: {k} = {val!r}: must be a finite number")
+            raise TestbedError(f"{path}: {k} = {val!r}: must be a finite number")
         out[k] = float(val)
     return out
 
@@ -432,6 +427,8 @@ def apply_overrides(data: dict, overrides: list[str], source: str) -> dict:
             raise ScenarioError(f"--set {ov!r}: expected dotted.key=value")
         key, val = ov.split("=", 1)
         parts = key.strip().split(".")
+        if not all(parts):
+            raise ScenarioError(f"--set {ov!r}: empty key part in '{key}'; expected dotted.key=value")
         node: Any = data
         for i, part in enumerate(parts):
             last = i == len(parts) - 1

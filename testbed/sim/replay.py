@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from testbed.errors import TestbedError
 from testbed.logs.csv_io import check_increasing, parse_numbers, read_rows, write_csv_atomic
 
 THRUST_COLUMNS = ("t", "u1", "u2", "u3", "u4")
@@ -27,7 +28,7 @@ STATE_COLUMNS = ("t", "x", "y", "psi", "u", "v", "r")
 PLANTS = ("nominal", "field")
 
 
-class InputError(ValueError):
+class InputError(TestbedError):
     """Bad user input; the message names the file, row and column."""
 
 
@@ -63,7 +64,9 @@ def replay_scenario(duration: float, plant: str = "nominal", initial=(0.0, 0.0, 
     """The open-water scenario of a replay: one vessel, the nominal plant or the field
     preset's ``effects`` (default all of FIELD_EFFECTS), no sensors or comm (they do not
     change the true state a replay writes). A real, validated Scenario."""
-    from testbed.scenario.schema import Scenario
+    from pydantic import ValidationError
+
+    from testbed.scenario.schema import Scenario, describe_validation_error
     from testbed.world.environment import FIELD_PRESET
 
     if plant == "field":
@@ -78,7 +81,7 @@ def replay_scenario(duration: float, plant: str = "nominal", initial=(0.0, 0.0, 
         plant_spec = {}
     dt = 0.004 if timestep is None else float(timestep)
     x, y, psi, u, v, r = (float(q) for q in initial)
-    return Scenario.model_validate({
+    spec = {
         "name": "replay", "description": "open-loop replay of a thrust log",
         "map": {"name": "open_water"},
         "route": {"waypoints": [[x, y], [x + 1.0, y]], "speed": 0.1},   # unused: no agent steps
@@ -87,7 +90,11 @@ def replay_scenario(duration: float, plant: str = "nominal", initial=(0.0, 0.0, 
         "timing": {"physics_dt": dt, "control_period": dt, "duration": duration},
         "plant": plant_spec, "seed": int(seed),
         "outputs": {"mcap": False, "plots": False},
-    })
+    }
+    try:
+        return Scenario.model_validate(spec)
+    except ValidationError as exc:       # a flag out of range (--physics-dt, --seed, --initial, ...)
+        raise InputError(f"replay: {describe_validation_error(exc)}") from None
 
 
 def replay(times: np.ndarray, thrust: np.ndarray, duration: float, dt_out: float = 0.1,

@@ -128,6 +128,19 @@ def report(out_dir: str | Path, study_path: str | Path | None = None) -> Path:
     else:
         lines.append("None.")
     lines.append("")
+    crashed = [r for r in rows if r["status"] == "crashed"]
+    if crashed:
+        recs = read_records(db)
+        lines += ["## Crashed runs", "",
+                  "The worker process died during these runs (a signal or an exit without a result); the "
+                  "sweep went on with a fresh worker, and a resume does not retry them unless given "
+                  "`--retry-crashed`. Each reproduces with its command (the scenario as run is in "
+                  "`crashed/<run id>.yaml`).", "",
+                  "| run | worker died | reproduce |", "|---|---|---|"]
+        for r in crashed:
+            c = recs[r["run_id"]].get("crash") or {}
+            lines.append(f"| {r['label']} | {r['crash'] or '-'} | `{c.get('reproduce', '-')}` |")
+        lines.append("")
     path = out_dir / "report.md"
     path.write_text("\n".join(lines))
     return path

@@ -48,8 +48,10 @@ from typing import Any, Literal, Optional, Union
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from testbed.errors import TestbedError, read_text, yaml_problem
 
-class StudyError(ValueError):
+
+class StudyError(TestbedError):
     """Bad study input: the message names the study file and the field."""
 
 
@@ -151,6 +153,18 @@ _OPS = {">=": operator.ge, "<=": operator.le, ">": operator.gt, "<": operator.lt
 _THRESH = re.compile(r"^\s*([A-Za-z0-9_.*]+)\s*(>=|<=|==|!=|>|<)\s*(\S+)\s*$")
 
 
+class AbortWorkerSpec(_Strict):
+    """For tests only: a run that makes its own worker process die, to exercise the sweep's
+    crash handling (a run is recorded 'crashed', the sweep goes on with a fresh worker)."""
+
+    run: str = Field(description="Run label or run-id prefix")
+    how: Literal["kill", "segv", "exit", "hang"] = Field(
+        "kill", description="kill: SIGKILL (as the OOM killer); segv: SIGSEGV (as a crash in a native library, "
+                            "no core file); exit: os._exit(70); hang: block SIGINT/SIGTERM and sleep (as a run "
+                            "stuck in native code: only SIGKILL ends it)")
+    at: float = Field(1.0, ge=0, description="Simulated time at which the worker dies, s")
+
+
 class StudySpec(_Strict):
     name: str = Field(pattern=r"^[A-Za-z0-9_.-]+$", description="Study name")
     description: str = Field("", description="What the study asks")
@@ -171,6 +185,9 @@ class StudySpec(_Strict):
     keep_mcap: list[str] = Field(default_factory=list, description="Runs whose run.mcap is kept although they "
                                                                    "pass: run labels or run-id prefixes")
     mcap: Literal["failing", "all", "none"] = Field("failing", description="Which runs keep run.mcap (plus keep_mcap)")
+    abort_worker: list[AbortWorkerSpec] = Field(
+        default_factory=list, description="FOR TESTS ONLY: runs that kill their own worker process (the sweep "
+                                          "records them 'crashed' and goes on); never in a real study")
 
     @field_validator("seeds")
     @classmethod
@@ -308,16 +325,14 @@ def evaluate(study: dict, kpis: dict, status: str) -> tuple[dict, list[dict], bo
 def load_study(path: str | Path) -> tuple[StudySpec, str]:
     """(validated study, file text). Raises StudyError naming the file and the field."""
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise StudyError(f"{path}: cannot read: {exc.strerror}") from None
+    text = read_text(path, StudyError, "a study YAML")
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
-        raise StudyError(f"{path}: not valid YAML: {exc}") from None
+        raise StudyError(f"{path}: not valid YAML: {yaml_problem(exc)}") from None
     if not isinstance(data, dict):
-        raise StudyError(f"{path}: expected a mapping at the top level")
+        raise StudyError(f"{path}: expected a mapping at the top level (a study YAML), "
+                         f"got {type(data).__name__ if data is not None else 'an empty file'}")
     try:
         st = StudySpec.model_validate(data)
     except ValidationError as exc:
@@ -342,6 +357,14 @@ class PlannedRun:
     values: dict                 # expanded target -> value set
     overrides: list              # every override, in order
     yaml_text: str               # the merged, overridden scenario (what the worker runs)
+    source: str = ""             # the base scenario as given to testbed run (registry name or path)
+
+    def command(self) -> str:
+        """The ``testbed run`` command line that runs exactly this run."""
+        import shlex
+
+        return " ".join(["testbed", "run", shlex.quote(self.source or self.scenario)]
+                        + [f"--set {shlex.quote(o)}" for o in self.overrides])
 
 
 @dataclasses.dataclass
@@ -620,11 +643,15 @@ def plan(study_path: str | Path, code_version: str | None = None) -> Plan:
             changed = [f"parameters.{names.index(n)}" for n, lv in run.levels.items() if lv is not None]
             raise StudyError(f"{study_path}: {', '.join(changed) or where} (run {run.label}): {exc}") from None
         run.yaml_text = rtext
+        run.source = sname
         run.run_id = run_hash(rtext, run.seed, cv + outside_code_hash(rtext))
         out.append(run)
     for i, k in enumerate(st.keep_mcap):
         if not any(r.label == k or r.run_id.startswith(k) for r in out):
             raise StudyError(f"{study_path}: keep_mcap.{i}: '{k}' is no planned run's label or id prefix")
+    for i, a in enumerate(st.abort_worker):
+        if not any(r.label == a.run or r.run_id.startswith(a.run) for r in out):
+            raise StudyError(f"{study_path}: abort_worker.{i}.run: '{a.run}' is no planned run's label or id prefix")
     return Plan(st, study_path, text, cv, out, nominal)
 
 

@@ -95,6 +95,8 @@ from typing import Any, Callable
 
 import numpy as np
 
+from testbed.errors import TestbedError, one_line
+from testbed.logs.log_reader import LogError
 from testbed.plant import frames
 
 __all__ = [
@@ -254,7 +256,7 @@ def load_view(mcap_path: str | Path) -> RunView:
     run = read_run(mcap_path)
     xml = run.attachments.get("model.xml")
     if xml is None:
-        raise RenderError(f"{mcap_path}: the log has no 'model.xml' attachment (the compiled MJCF)")
+        raise LogError(f"{mcap_path}: the log has no 'model.xml' attachment (the compiled MJCF): not a run log of testbed run")
     tracks: dict[str, _Track] = {}
     for v, s in run.states.items():
         ok = np.isfinite(np.c_[s["t"], s["x"], s["y"], s["psi"]]).all(axis=1)
@@ -269,7 +271,7 @@ def load_view(mcap_path: str | Path) -> RunView:
         vv = np.nan_to_num(s["v"][ok][order])
         tracks[v] = _Track(t, XY[:, 0], XY[:, 1], theta, np.hypot(u, vv))
     if not tracks:
-        raise RenderError(f"{mcap_path}: the log has no vessel states to render")
+        raise LogError(f"{mcap_path}: the log has no vessel states (/<vessel>/state) to render")
     vessels = list(tracks)
     plans: dict[str, _Plans] = {}
     for v in vessels:
@@ -350,9 +352,9 @@ def _check_camera(view: RunView, camera: str) -> None:
         v = camera[len("chase:"):]
         if v in view.vessels:
             return
-        raise ValueError(f"camera {camera!r}: unknown vessel {v!r}; vessels in this run: "
+        raise TestbedError(f"--camera {camera!r}: unknown vessel {v!r}; vessels in this run: "
                          f"{', '.join(view.vessels)} (allowed cameras: {', '.join(camera_names(view))})")
-    raise ValueError(f"unknown camera {camera!r}; allowed: overview, top, chase:VESSEL "
+    raise TestbedError(f"--camera: unknown camera {camera!r}; allowed: overview, top, chase:VESSEL "
                      f"({', '.join(camera_names(view))})")
 
 
@@ -550,14 +552,14 @@ class _FrameRenderer:
         self.mj = mujoco
         _check_camera(view, camera)
         if quality not in QUALITY:
-            raise ValueError(f"unknown quality {quality!r}; allowed: {', '.join(QUALITY)}")
+            raise TestbedError(f"unknown quality {quality!r}; allowed: {', '.join(QUALITY)}")
         W, H = size
         self.view, self.camera, self.size = view, camera, (int(W), int(H))
         self.overlays, self.fps, self.speed = overlays, fps, speed
         try:
             model = mujoco.MjModel.from_xml_string(view.xml)
         except Exception as exc:
-            raise RenderError(f"the log's model.xml does not compile: {exc}") from exc
+            raise LogError(f"the log's model.xml does not compile: {one_line(exc)}") from exc
         q = QUALITY[quality]
         g = model.vis.global_
         g.offwidth = max(int(g.offwidth), W)
@@ -760,15 +762,16 @@ def render_run(mcap_path, out_path, *, camera: str = "overview", size=(1280, 720
     switch the in-scene overlays and the text strip. Returns a summary dict (frames, times,
     frames/s, RSS before/after, GL backend, camera pose of frame 0...).
 
-    :raises ValueError: unknown camera/vessel/quality, bad size/fps/speed/time range.
-    :raises RenderError: no working GL backend (names the Debian packages), bad log.
+    :raises TestbedError: unknown camera/vessel/quality, bad size/fps/speed/time range (a ValueError);
+        LogError (a TestbedError): a file that is not a run log of testbed run.
+    :raises RenderError: no working GL backend (names the Debian packages).
     """
     mcap_path, out_path = Path(mcap_path), Path(out_path)
     W, H = (int(size[0]), int(size[1]))
     if W <= 0 or H <= 0 or W % 2 or H % 2:
-        raise ValueError(f"size {size}: width and height must be positive and even (yuv420p)")
+        raise TestbedError(f"--size {W}x{H}: width and height must be positive and even (yuv420p)")
     if not fps > 0 or not speed > 0:
-        raise ValueError(f"fps {fps} and speed {speed} must be > 0")
+        raise TestbedError(f"--fps {fps} and --speed {speed}: must be > 0")
     if still_path is None:
         still_path = out_path.with_suffix(".png")
     kwargs = dict(camera=camera, size=(W, H), fps=fps, speed=speed,
@@ -817,7 +820,7 @@ def _render(mcap_path: Path, out_path: Path, *, camera, size, fps, speed, still_
     t0 = view.t_begin if t_start is None else max(float(t_start), view.t_begin)
     t1 = view.t_end if t_end is None else min(float(t_end), view.t_end)
     if not t1 >= t0:
-        raise ValueError(f"empty time range [{t0}, {t1}] (logged states cover "
+        raise TestbedError(f"empty time range [{t0}, {t1}] (logged states cover "
                          f"[{view.t_begin}, {view.t_end}] s)")
     n = _frame_times(t0, t1, fps, speed)
     k_still = int(round(STILL_FRACTION * (n - 1)))
