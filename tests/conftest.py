@@ -10,6 +10,23 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 
+PLATFORM_ONLY = "platform-only:"
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    """A skip is a failure unless its reason starts with "platform-only:" (a test that cannot
+    run on this kind of machine at all); tests/test_suite_policy.py checks the source too."""
+    outcome = yield
+    rep = outcome.get_result()
+    if rep.skipped and not hasattr(rep, "wasxfail"):
+        reason = rep.longrepr[2] if isinstance(rep.longrepr, tuple) else str(rep.longrepr)
+        if not reason.removeprefix("Skipped: ").startswith(PLATFORM_ONLY):
+            rep.outcome = "failed"
+            rep.longrepr = (f"{item.nodeid} skipped without a '{PLATFORM_ONLY} ...' reason "
+                            f"(tests/conftest.py): {reason}")
+
+
 @pytest.fixture(scope="session")
 def root() -> Path:
     return ROOT

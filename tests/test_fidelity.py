@@ -10,6 +10,8 @@ from testbed.plant.plant import Plant, PlantOptions
 from testbed.sim.runner import run_scenario
 from testbed.scenario.schema import load
 from testbed.plant.thrusters import ThrusterSettings
+from testbed.sim.observers import Observer
+from testbed.sim.simulation import Simulation
 
 
 def test_free_hull_drifts_with_a_uniform_current(vessel_params):
@@ -106,14 +108,69 @@ def test_every_component_off_is_the_nominal_plant_bit_for_bit(tmp_path):
         np.testing.assert_array_equal(a.traces[v]["u"], b.traces[v]["u"])
 
 
-def test_field_preset_agents_use_estimates(tmp_path):
-    sc, text = load("S4", SHORT_PI + ["plant.fidelity=field"])
-    res = run_scenario(sc, text, tmp_path / "f")
-    assert res.status == "ok"
-    nom_sc, nom_text = load("S4", SHORT_PI)
-    nom = run_scenario(nom_sc, nom_text, tmp_path / "n")
-    d = np.abs(res.traces["leader"]["eta"] - nom.traces["leader"]["eta"]).max()
-    assert 1e-4 < d < 2.0      # the field conditions change the motion, moderately
+class _Recording:
+    """A controller that records the observation it is given, then lets PI answer."""
+
+    def __init__(self, inner):
+        self.inner, self.seen = inner, []
+        self.name, self.horizon, self.ts = inner.name, inner.horizon, inner.ts
+
+    def reset(self):
+        self.inner.reset()
+
+    def compute(self, obs, ref):
+        self.seen.append((float(obs.t), np.array(obs.eta, dtype=float), np.array(obs.nu, dtype=float)))
+        return self.inner.compute(obs, ref)
+
+
+class _Truth(Observer):
+    """The true state and the agent's own estimate of one vessel at each control instant."""
+
+    def __init__(self, vessel):
+        self.vessel, self.rows = vessel, []
+
+    def on_vessel_control(self, sim, t, name, out, u, solve_s):
+        if name == self.vessel:
+            eta, nu = sim.vessel_state(name)
+            est = out.estimate
+            self.rows.append((float(t), eta.copy(), nu.copy(), None if est is None else est.eta.copy()))
+
+
+def _observed(overrides, vessel="follower1"):
+    from controllers.registry import make_controller
+    from testbed.sim.build import vessel_params_for
+
+    sc, _ = load("S4", SHORT_PI + overrides)
+    ctl = _Recording(make_controller("pi", vessel_params_for(sc)[1][vessel], {}))
+    truth = _Truth(vessel)
+    sim = Simulation.from_scenario("S4", overrides=SHORT_PI + overrides, controllers={vessel: ctl},
+                                   observers=[truth])
+    sim.run()
+    assert sim.status == "ok"
+    return ctl.seen, truth.rows
+
+
+def test_field_preset_agents_use_estimates():
+    """On the field preset the controller is given the agent's EKF estimate, never the true
+    state: what it sees equals the estimate the agent reports, differs from the truth by the
+    filter's error (RTK GNSS: centimetres), and on the nominal plant it sees the truth."""
+    seen, rows = _observed(["plant.fidelity=field"])
+    assert len(seen) == len(rows) > 20
+    err = []
+    for (t_obs, eta_obs, _), (t, eta, _, est) in zip(seen, rows):
+        assert t_obs == pytest.approx(t)
+        assert est is not None
+        np.testing.assert_array_equal(eta_obs, est)            # the controller sees the estimate
+        err.append(float(np.hypot(*(eta_obs[:2] - eta[:2]))))
+    err = np.array(err)
+    assert err[0] == 0.0                                       # the filter starts at the known initial state
+    assert np.all(err[1:] > 1e-5), "the controller was given the true position"
+    assert np.median(err) < 0.1                                # a working filter, not noise
+    seen, rows = _observed([])
+    for (_, eta_obs, nu_obs), (_, eta, nu, est) in zip(seen, rows):
+        assert est is None
+        np.testing.assert_array_equal(eta_obs, eta)            # nominal plant: the truth
+        np.testing.assert_array_equal(nu_obs, nu)
 
 
 @pytest.mark.parametrize("name, overrides, fault_event", [

@@ -239,7 +239,7 @@ def test_random_policy_runs_200_steps():
 
 
 def test_gym_adapter_passes_gymnasiums_checker():
-    gym = pytest.importorskip("gymnasium")
+    import gymnasium as gym                     # in the test environment (the gym extra)
     from gymnasium.utils.env_checker import check_env
 
     from testbed.envs import GymFormationEnv

@@ -7,6 +7,7 @@ study does 20). Runtime ~60-80 s on 2 cores.
 """
 
 import json
+import re
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
@@ -282,7 +283,7 @@ def test_design_model_round_trip_and_bad_keys(tmp_path):
                             ({"m11": 13.0, "mass": 2.0}, "unknown key 'mass'"),
                             ({"m11": -1.0}, "m11"), ({"m11": "heavy"}, "must be a finite number")):
         pj.write_text(json.dumps(content))
-        with pytest.raises(ScenarioError) as exc:
+        with pytest.raises(ScenarioError, match=re.escape(needle)) as exc:
             load("S3", [f"vessels.leader.design_model={pj}"])
         assert "vessels.0.design_model" in str(exc.value) and str(pj) in str(exc.value) and needle in str(exc.value)
     with pytest.raises(ScenarioError, match="no such file"):

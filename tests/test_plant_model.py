@@ -173,7 +173,7 @@ def test_diverging_state_is_reported(vessel_params):
 
     pl = Plant([("a", vessel_params)])
     pl.data.qvel[0] = np.nan
-    with pytest.raises(PlantDiverged):
+    with pytest.raises(PlantDiverged, match="the plant diverged"):
         pl.step()
 
 

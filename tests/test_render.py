@@ -8,15 +8,14 @@ import subprocess
 import sys
 from pathlib import Path
 
+import imageio_ffmpeg  # noqa: F401  (a hard dependency: a broken install fails here, it never skips)
 import numpy as np
 import pytest
 
-pytest.importorskip("imageio_ffmpeg")
-
-from testbed.plant import frames  # noqa: E402
-from testbed.scenario import schema as scenario  # noqa: E402
-from testbed.sim import runner  # noqa: E402
-from testbed.viz import render  # noqa: E402
+from testbed.plant import frames
+from testbed.scenario import schema as scenario
+from testbed.sim import runner
+from testbed.viz import render
 
 W, H = 320, 240
 FPS, SPEED = 10, 1.0

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from mcap.exceptions import McapError
+from mcap.exceptions import EndOfFile
 from mcap.reader import NonSeekingReader, make_reader
 
 from testbed.logs.log_reader import decode_frame_transform, read_run
@@ -202,7 +202,7 @@ def test_flushed_file_readable_while_open(tmp_path):
     # log_time_order=True would sort, i.e. buffer everything, and so also yield nothing)
     got = []
     with open(copy, "rb") as f:
-        with pytest.raises(McapError):
+        with pytest.raises(EndOfFile, match="^$"):      # mcap raises EndOfFile, no message
             for _, channel, msg in NonSeekingReader(f, validate_crcs=True).iter_messages(log_time_order=False):
                 got.append(channel.topic)
     assert got.count("/a/state") == 25
@@ -292,14 +292,19 @@ def test_reruns_are_byte_identical_and_nan_is_null(tmp_path):
 
 
 def test_bad_input(tmp_path):
-    with pytest.raises(TypeError):
+    with pytest.raises(TypeError, match="metadata keys and values must be str"):
         RunLog(tmp_path / "x.mcap", metadata={"seed": 1})  # type: ignore[dict-item]
     with RunLog(tmp_path / "y.mcap", metadata={}) as log:
-        with pytest.raises(ValueError):
+        with pytest.raises(ValueError, match="unknown event level 'loud'"):
             log.log_event(0.0, "loud", "n", "m")
     (tmp_path / "z.mcap").write_bytes(b"not an mcap file")
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"z\.mcap: not an MCAP file \(bad magic\)"):
         read_run(tmp_path / "z.mcap")
+    (tmp_path / "e.mcap").write_bytes(b"")
+    with pytest.raises(ValueError, match=r"e\.mcap: empty file"):
+        read_run(tmp_path / "e.mcap")
+    with pytest.raises(ValueError, match=r"nope\.mcap: no such file"):
+        read_run(tmp_path / "nope.mcap")
 
 
 def test_truncated_anywhere_reads_a_prefix(run_file, tmp_path):

@@ -77,36 +77,58 @@ def test_rerun_reproduces(tmp_path):
     assert run_cli("run", "S3", "--out", out, "--set", "timing.duration=5").returncode == 0
     res = run_cli("rerun", out / "run.mcap", "--out", tmp_path / "again")
     assert res.returncode == 0, res.stderr
-    a = read_run(out / "run.mcap").states["leader"]
-    b = read_run(tmp_path / "again/run.mcap").states["leader"]
-    np.testing.assert_array_equal(a["x"], b["x"])
+    a, b = read_run(out / "run.mcap"), read_run(tmp_path / "again/run.mcap")
+    assert a.complete and b.complete
+    assert set(a.states) == set(b.states) == {"leader", "follower1", "follower2"}
+    for v in a.states:                     # every vessel, every state field, thrust: bit for bit
+        for k in ("t", "x", "y", "psi", "u", "v", "r"):
+            np.testing.assert_array_equal(a.states[v][k], b.states[v][k], err_msg=f"{v}.{k}")
+        np.testing.assert_array_equal(a.thrust[v]["u"], b.thrust[v]["u"], err_msg=f"{v} thrust")
+        assert len(a.states[v]["t"]) == 51
+    assert [(e.t, e.name, e.message) for e in a.events] == [(e.t, e.name, e.message) for e in b.events]
+    assert a.metadata["scenario_yaml"] == b.metadata["scenario_yaml"] and a.metadata["seed"] == b.metadata["seed"]
+    ka = json.loads((out / "kpis.json").read_text())
+    kb = json.loads((tmp_path / "again" / "kpis.json").read_text())
+    assert _strip(ka) == _strip(kb)
 
 
-def test_sigkill_keeps_all_but_the_last_second(tmp_path):
+_KILL_AT = """
+import os, signal, sys
+import testbed
+from testbed.sim.observers import Observer
+
+T = float(sys.argv[2])
+
+class KillAt(Observer):
+    # after the MCAP observer has logged the state at T: the process dies as by the OOM killer
+    def on_record(self, sim, t):
+        if t >= T - 1e-9:
+            os.kill(os.getpid(), signal.SIGKILL)
+
+testbed.run("S1", overrides=["timing.duration=600", "outputs.plots=false"], out=sys.argv[1],
+            observers=[KillAt()])
+"""
+
+
+@pytest.mark.parametrize("t_kill", [5.9])
+def test_sigkill_keeps_all_but_the_last_second(tmp_path, t_kill):
+    """A run killed with SIGKILL at a known simulated time keeps every state up to at most
+    1 s of simulated time before it (the log is flushed every simulated second), without
+    gaps, and is marked incomplete."""
     out = tmp_path / "killed"
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    proc = subprocess.Popen([sys.executable, "-m", "testbed", "run", "S1", "--out", str(out),
-                             "--set", "timing.duration=600"], env=env, cwd=ROOT,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    try:
-        deadline = time.time() + 120
-        while time.time() < deadline:
-            time.sleep(0.5)
-            p = out / "run.mcap"
-            if p.exists() and p.stat().st_size > 200_000:
-                break
-        time.sleep(1.0)
-    finally:
-        proc.send_signal(signal.SIGKILL)
-        proc.wait()
+    p = subprocess.run([sys.executable, "-c", _KILL_AT, str(out), str(t_kill)], env=env, cwd=ROOT,
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == -signal.SIGKILL, p.stderr[-2000:]
     rec = read_run(out / "run.mcap")
-    t_states = rec.states["leader"]["t"]
-    assert len(t_states) > 20
-    # the log is complete up to the last flush: no gaps, and the last flush is at most 1 s of
-    # simulated time before the last time the run reached (counted from the solver messages)
-    assert np.all(np.diff(t_states) > 0)
-    np.testing.assert_allclose(np.diff(t_states), 0.1, atol=1e-6)
     assert not rec.complete
+    for v in ("leader", "follower1", "follower2"):
+        t_states = rec.states[v]["t"]
+        np.testing.assert_allclose(t_states, np.arange(len(t_states)) * 0.1, atol=1e-6)   # from 0, no gaps
+        lost = t_kill - t_states[-1]
+        assert 0.0 <= lost <= 1.0 + 1e-6, f"{v}: lost {lost:.2f} s of simulated time"
+    # the thrust and solver topics reach as far as the states
+    assert rec.thrust["leader"]["t"][-1] >= t_kill - 1.0 - 1e-6
 
 
 def test_sigterm_closes_the_log(tmp_path):

@@ -1,6 +1,7 @@
 """Scenario files: registry conformance and strict validation of bad input."""
 
 import json
+import re
 import shutil
 
 import pytest
@@ -59,7 +60,7 @@ def test_bad_scenario_is_refused(tmp_path, mutate, field):
     data = _base()
     mutate(data)
     path = _write(tmp_path, data)
-    with pytest.raises(ScenarioError) as exc:
+    with pytest.raises(ScenarioError, match=re.escape(field)) as exc:
         load(str(path))
     msg = str(exc.value)
     assert str(path) in msg and field in msg, msg

@@ -154,5 +154,5 @@ def test_columns_setting(vessel_params):
 
 
 def test_six_dof_getters_need_the_option(vessel_params):
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"6-DOF getters need PlantOptions\(six_dof=True\)"):
         Plant([("a", vessel_params)]).vessel_pose6("a")

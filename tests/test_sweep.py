@@ -2,6 +2,7 @@
 interruption, the same records on Dask, bad study files refused before any run, the report."""
 
 import logging
+import re
 import sqlite3
 import textwrap
 
@@ -72,7 +73,7 @@ def test_resume_recomputes_nothing(tmp_path, pool_run, caplog):
 
 
 def test_dask_same_records(tmp_path, pool_run):
-    distributed = pytest.importorskip("dask.distributed")
+    import dask.distributed as distributed     # in the test environment (requirements.lock: the dask extra)
     cluster = distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None)
     client = distributed.Client(cluster)
     try:
@@ -149,7 +150,7 @@ def _study(tmp_path, body):
 def test_bad_study_refused_before_any_run(tmp_path, body, field):
     p = _study(tmp_path, body)
     out = tmp_path / "out"
-    with pytest.raises(StudyError) as exc:
+    with pytest.raises(StudyError, match=re.escape(field)) as exc:
         sweep(p, out, workers=1, progress=False)
     msg = str(exc.value)
     assert str(p) in msg and field in msg, msg

@@ -1,0 +1,3 @@
+extends: S1
+name: bad_type
+timing: {duration: long}

@@ -1,0 +1,3 @@
+name: broken
+vessels: [unclosed
+  - {name: x

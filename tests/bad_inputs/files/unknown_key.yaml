@@ -1,0 +1,3 @@
+extends: S1
+name: unknown_key
+colour: red
