@@ -183,15 +183,15 @@ def replay(
 def excite(
     out: Path = typer.Option(..., "--out", help="Output thrust CSV t,u1,u2,u3,u4 (the input of testbed replay --thrust)."),
     duration: float = typer.Option(300.0, "--duration", help="Length, s."),
-    kind: str = typer.Option("multisine", "--kind", help="multisine or prbs."),
+    kind: str = typer.Option("multisine", "--kind", help="multisine, prbs or steps (piecewise-constant, per thruster)."),
     seed: int = typer.Option(0, "--seed", help="Seed (phases of the multisine, shifts of the PRBS)."),
-    amplitude: Optional[float] = typer.Option(None, "--amplitude", help="Largest thruster peak as a fraction of the thrust limit (default 0.3 multisine, 0.2 prbs)."),
+    amplitude: Optional[float] = typer.Option(None, "--amplitude", help="Largest thruster peak as a fraction of the thrust limit (default 0.3 multisine, 0.2 prbs, 0.5 steps)."),
     dt: float = typer.Option(0.1, "--dt", help="Row interval, s (use the replay's --dt)."),
     band: str = typer.Option("0.01,0.5", "--band", help="Multisine band f_min,f_max, Hz."),
-    clock: float = typer.Option(1.0, "--clock", help="PRBS bit time, s."),
+    clock: float = typer.Option(1.0, "--clock", help="PRBS bit time / steps hold time, s."),
     model: str = typer.Option("roboat", "--model", help="Vessel model folder (thrust limits, geometry)."),
 ) -> None:
-    """Excitation for identification runs: multisine or PRBS per thruster, seeded, within the thrust limits."""
+    """Excitation for identification runs: multisine, PRBS or steps per thruster, seeded, within the thrust limits."""
     from testbed.identify.excitation import ExcitationError, excitation, write_thrust_csv
 
     try:
@@ -212,7 +212,7 @@ def identify(
     out: Optional[Path] = typer.Option(None, "--out", help="Output folder (default <log dir>/identify_<log name>)."),
     vessel: Optional[str] = typer.Option(None, "--vessel", help="MCAP with several vessels: which one (default the first)."),
     options: Optional[str] = typer.Option(None, "--options", help="Extra parameters: quadratic,thrust-gain."),
-    output_error: bool = typer.Option(False, "--output-error", help="Refine by output error (simulation); its interval then is the reported one."),
+    output_error: bool = typer.Option(True, "--output-error/--least-squares", help="Refine the least squares by output error (simulation; the default), whose estimate and interval are then the reported ones; --least-squares: the equation-error LS alone (faster, biased on noisy logs and logs that turn fast)."),
     bootstrap: int = typer.Option(200, "--bootstrap", help="Moving-block bootstrap resamples of the LS interval (0: none)."),
     seed: int = typer.Option(0, "--seed", help="Seed of the bootstrap."),
     window: Optional[float] = typer.Option(None, "--window", help="Differentiator window, s (default: chosen from the log's noise)."),
@@ -583,7 +583,13 @@ def sweep_cmd(study: Path = typer.Argument(..., help="Study YAML (scenarios/stud
     if scheduler is not None and scheduler.strip() and scheduler != "local" and "://" not in scheduler:
         raise TestbedError(f"--scheduler {scheduler!r}: expected 'local' or a scheduler address tcp://host:port")
     _out_dir(out)
-    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    lg = logging.getLogger("testbed")        # the sweep's progress lines; not other libraries' logs
+    if not lg.handlers:
+        h = logging.StreamHandler()
+        h.setFormatter(logging.Formatter("%(message)s"))
+        lg.addHandler(h)
+        lg.setLevel(logging.INFO)
+        lg.propagate = False                 # once, even where a library gave the root logger a handler
     res = sweep(study, out, workers=workers, scheduler=scheduler, progress=True, max_runs=max_runs,
                 retry_errors=retry_errors, retry_crashed=retry_crashed)
     if not no_report and res.records:

@@ -14,7 +14,8 @@ worker holds:
   SIGTERM and, if still alive after ``grace_s`` seconds, SIGKILL; a second SIGINT/SIGTERM
   sends SIGKILL at once. :func:`run_tasks` then returns with ``interrupted`` set;
 * a worker whose main process disappears without cleaning up (SIGKILL of the main
-  process) notices within a second (its parent changes) and exits.
+  process) notices at once (a pipe whose only write end the main process holds reaches its
+  end) and exits.
 
 Workers ignore SIGINT (the main process decides) and keep SIGTERM's default (die), except
 while ``fn`` itself installs handlers (``testbed.sim.runner.run_scenario`` ends its run at
@@ -86,19 +87,24 @@ def mp_context():
 
 # ------------------------------------------------------------------------------ worker side
 
-def _watch_parent(parent: int) -> None:
-    while True:
-        time.sleep(1.0)
-        if os.getppid() != parent:          # the process that started us is gone
-            os._exit(1)
+def _watch_main(lifeline) -> None:
+    """Exit when the main process is gone: it holds the only write end of ``lifeline`` and
+    never writes, so a read returns only at its end (EOF), when the main process exits or
+    dies. (Not the parent pid: with forkserver the parent is the fork server, which every
+    worker keeps alive.)"""
+    try:
+        lifeline.recv()
+    except (EOFError, OSError):
+        pass
+    os._exit(1)
 
 
-def _worker_main(conn, fn: Callable[[Any], Any], env: dict[str, str]) -> None:
+def _worker_main(conn, lifeline, fn: Callable[[Any], Any], env: dict[str, str]) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     for k, v in env.items():
         os.environ.setdefault(k, v)
-    threading.Thread(target=_watch_parent, args=(os.getppid(),), daemon=True).start()
+    threading.Thread(target=_watch_main, args=(lifeline,), daemon=True).start()
     while True:
         try:
             task = conn.recv()
@@ -148,6 +154,7 @@ class _Signals:
 class _Worker:
     proc: Any
     conn: Any
+    lifeline: Any = None           # write end kept open (never written) while the main process lives
     task: Any = None
     busy: bool = False
 
@@ -177,10 +184,12 @@ def run_tasks(tasks: Sequence[Any], fn: Callable[[Any], Any], n_workers: int,
 
     def start() -> _Worker:
         parent, child = ctx.Pipe(duplex=True)
-        p = ctx.Process(target=_worker_main, args=(child, fn, env), daemon=True, name="testbed-worker")
+        life_r, life_w = ctx.Pipe(duplex=False)
+        p = ctx.Process(target=_worker_main, args=(child, life_r, fn, env), daemon=True, name="testbed-worker")
         p.start()
         child.close()
-        w = _Worker(p, parent)
+        life_r.close()
+        w = _Worker(p, parent, life_w)
         workers.append(w)
         return w
 
@@ -246,10 +255,12 @@ def run_tasks(tasks: Sequence[Any], fn: Callable[[Any], Any], n_workers: int,
 
 
 def _close(w: _Worker) -> None:
-    try:
-        w.conn.close()
-    except OSError:
-        pass
+    for c in (w.conn, w.lifeline):
+        try:
+            if c is not None:
+                c.close()
+        except OSError:
+            pass
 
 
 def _stop_all(workers: list[_Worker], sig: _Signals, grace_s: float, log) -> None:

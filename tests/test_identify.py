@@ -71,7 +71,52 @@ def test_excite_cli_and_bad_options(tmp_path):
         assert res.exit_code == 2 and needle in res.stderr and not bad.exists()
 
 
+def test_steps_excitation_is_piecewise_constant_seeded_and_within_limits():
+    from testbed.identify.excitation import excitation
+    from testbed.plant.vessel_model import VesselParams
+
+    vp = VesselParams.load()
+    t, u = excitation("steps", 300.0, seed=3, clock=2.0)
+    assert u.shape == (3000, 4) and np.abs(u).max() == pytest.approx(0.5 * vp.thrust_max, rel=1e-9)
+    changes = np.flatnonzero(np.any(np.diff(u, axis=0) != 0, axis=1)) + 1
+    np.testing.assert_allclose(t[changes] % 2.0, 0.0, atol=1e-9)          # a new level every 2 s only
+    assert len(changes) == 149
+    np.testing.assert_array_equal(u, excitation("steps", 300.0, seed=3, clock=2.0)[1])
+    assert np.abs(np.corrcoef(u.T)[np.triu_indices(4, 1)]).max() < 0.3   # independent thrusters
+
+
 # ----------------------------------------------------------------------------- recovery
+@pytest.mark.parametrize("dt, amplitude, seed", [(0.05, 10.0, 0), (0.1, 20.0, 1)])
+def test_default_identify_recovers_table_one_from_a_step_log(tmp_path, dt, amplitude, seed):
+    """Acceptance: `testbed identify` with default options recovers the six Table I
+    parameters within 1 % from a 300 s piecewise-constant thrust log (each thruster a new
+    level uniform in +-10 N or +-20 N every 2 s, drawn here) on the nominal plant, positions
+    only (a CSV t,x,y,psi,u1..u4), at 20 and 10 Hz. The hull spins at 12-25 rad/s; the LS
+    alone is off by 5.7 % and 37 % on such logs (docs/identification.md), the output error
+    from it is exact."""
+    rng = np.random.default_rng(seed)
+    levels = rng.uniform(-amplitude, amplitude, size=(150, 4))
+    thrust = tmp_path / "steps.csv"
+    thrust.write_text("t,u1,u2,u3,u4\n" + "".join(f"{2.0 * k:g}," + ",".join(repr(float(v)) for v in row) + "\n"
+                                                  for k, row in enumerate(levels)))
+    state = tmp_path / "state.csv"
+    res = _cli("replay", "--thrust", thrust, "--duration", 300, "--dt", dt, "--with-thrust", "--out", state)
+    assert res.exit_code == 0, res.stderr
+    lines = state.read_text().splitlines()
+    cols = lines[0].split(",")
+    keep = [cols.index(c) for c in ("t", "x", "y", "psi", "u1", "u2", "u3", "u4")]
+    log = tmp_path / "positions_only.csv"
+    log.write_text("\n".join(",".join(row.split(",")[i] for i in keep) for row in lines) + "\n")
+    out = tmp_path / "fit"
+    res = _cli("identify", log, "--out", out)
+    assert res.exit_code == 0, res.stderr
+    p = json.loads((out / "params.json").read_text())
+    err = {k: p[k] / t - 1 for k, t in zip(BASE, TRUE)}
+    assert max(abs(e) for e in err.values()) < 0.01, err
+    est = json.loads((out / "estimate.json").read_text())
+    assert est["settings"]["output_error"] is True                 # the default is the output error
+
+
 def test_nominal_300s_recovers_table_one_within_one_percent(nominal_run):
     log, _ = nominal_run
     res = identify(log, output_error=True, bootstrap=50)
@@ -137,8 +182,8 @@ def test_csv_and_mcap_logs_give_the_same_data_and_estimate(tmp_path, nominal_run
     np.testing.assert_allclose(a.t, b.t[:len(a.t)])
     np.testing.assert_allclose(a.eta, b.eta[:len(a.t)], atol=1e-12)
     np.testing.assert_allclose(a.thrust, b.thrust[:len(a.t)], atol=1e-12)
-    ra = identify(a, bootstrap=0)
-    rb = identify(b, bootstrap=0)
+    ra = identify(a, output_error=False, bootstrap=0)
+    rb = identify(b, output_error=False, bootstrap=0)
     np.testing.assert_allclose(ra.ls.theta, rb.ls.theta, rtol=1e-3)
     assert np.abs(ra.ls.theta / TRUE - 1).max() < 0.01
 
@@ -297,7 +342,7 @@ def test_design_model_round_trip_and_bad_keys(tmp_path):
 def test_noisy_log_without_output_error_warns(nominal_run):
     log, rows = nominal_run
     eta = sensor_noise(rows[:len(log.t)], np.random.default_rng(7))
-    res = identify(IdLog(log.t, eta, log.thrust, None, "noisy"), bootstrap=0)
+    res = identify(IdLog(log.t, eta, log.thrust, None, "noisy"), output_error=False, bootstrap=0)
     assert res.settings["window_s"] > 0.7                    # the automatic window widened for the noise
-    assert "--output-error" in res.settings["warning"]
-    assert identify(log, bootstrap=0).settings["warning"] is None
+    assert "drop --least-squares" in res.settings["warning"]
+    assert identify(log, output_error=False, bootstrap=0).settings["warning"] is None

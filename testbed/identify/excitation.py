@@ -41,6 +41,13 @@ uncorrelated (cross-correlation -1/N).
 Measured on Table I (seed 0, 300 s, defaults): multisine RMS u, v, r = 0.33 m/s,
 0.18 m/s, 0.47 rad/s (peaks 0.95 m/s, 0.58 m/s, 1.6 rad/s); see docs/identification.md
 for PRBS.
+
+``steps``: what field logs mostly are: each thruster holds a level drawn uniformly from
++-1 (seeded, independent per thruster) for ``clock`` seconds, then jumps to the next (no
+wrench-space design: independent thruster commands, as a joystick or a simple controller
+gives them); scaled so the largest |level| is ``amplitude`` times the thrust limit (default
+0.5: 10 N). With 2 s steps this spins the Table I hull at up to ~12 rad/s (10 N) or ~25 rad/s
+(20 N): docs/identification.md measures the estimators on such logs.
 """
 
 from __future__ import annotations
@@ -52,8 +59,8 @@ import numpy as np
 
 from testbed.errors import TestbedError
 
-KINDS = ("multisine", "prbs")
-DEFAULT_AMPLITUDE = {"multisine": 0.3, "prbs": 0.2}
+KINDS = ("multisine", "prbs", "steps")
+DEFAULT_AMPLITUDE = {"multisine": 0.3, "prbs": 0.2, "steps": 0.5}
 """Largest thruster peak as a fraction of the thrust limit (PRBS has crest factor 1, a
 multisine ~3, so the PRBS default is lower for a similar speed range)."""
 WRENCH_RATIOS = (1.0, 0.5, 0.1, 0.3)
@@ -168,6 +175,14 @@ def excitation(kind: str = "multisine", duration: float = 300.0, seed: int = 0, 
         if f_min < 1.0 / duration - 1e-12:
             raise ExcitationError(f"--band: f_min {f_min} Hz is below 1/duration = {1 / duration:.4g} Hz")
         base = multisine_base(duration, dt, rng, f_min, f_max)
+    elif kind == "steps":
+        if not (math.isfinite(clock) and clock >= dt - 1e-12):
+            raise ExcitationError(f"--clock {clock}: must be >= --dt {dt} s")
+        t = np.arange(int(round(duration / dt))) * dt
+        levels = rng.uniform(-1.0, 1.0, size=(int(math.ceil(duration / clock)) + 1, 4))
+        u = levels[np.floor(t / clock + 1e-9).astype(int)]
+        u *= amp * limit / np.abs(u).max()
+        return t, np.clip(u, lo, hi)
     else:
         base = prbs_base(duration, dt, rng, clock)
     u = (base * np.asarray(ratios, dtype=float)) @ allocation(vp.a, vp.b).T

@@ -322,7 +322,10 @@ def differentiate(eta: np.ndarray, dt: float, settings: DiffSettings = DiffSetti
 
 
 AUTO_WINDOWS = (0.7, 1.1, 1.5, 2.1, 2.5, 3.1, 4.1)
-"""Candidate Savitzky-Golay windows (s, order 4) of the automatic choice, shortest first."""
+"""Candidate Savitzky-Golay windows (s, order 4) of the automatic choice, shortest first;
+a log sampled faster than 10 Hz is tried first with the fewest samples the filter allows (7:
+0.35 s at 20 Hz), which matters when the hull turns fast (a step log at 20 Hz: LS errors
+5.7 % with 0.7 s, 1.1 % with 0.35 s)."""
 AUTO_NOISE_RATIO = 0.05
 """The automatic window is the shortest whose second-derivative noise variance
 (sigma^2 sum h_j^2) is at most this fraction of the smoothed second derivative's variance,
@@ -333,9 +336,11 @@ def choose_diff(eta: np.ndarray, dt: float, order: int = 4) -> tuple[DiffSetting
     """Automatic differentiator window from the log's own noise level (see AUTO_NOISE_RATIO)."""
     from scipy.signal import savgol_coeffs, savgol_filter
 
-    sigma = noise_std(eta, dt, DiffSettings(AUTO_WINDOWS[0], order))
+    shortest = round(DiffSettings(0.0, order).samples(dt) * dt, 9)     # the fewest samples the filter allows
+    first = min(shortest, AUTO_WINDOWS[0]) if shortest < AUTO_WINDOWS[0] - 1e-9 else AUTO_WINDOWS[0]
+    sigma = noise_std(eta, dt, DiffSettings(first, order))
     tried = {}
-    for win in AUTO_WINDOWS:
+    for win in ([first] if first < AUTO_WINDOWS[0] else []) + list(AUTO_WINDOWS):
         d = DiffSettings(win, order)
         w = d.samples(dt)
         if 3 * w > len(eta):
@@ -812,27 +817,63 @@ class _OEProblem:
         r = np.nan_to_num(r, nan=1e6, posinf=1e6, neginf=-1e6)
         return r.reshape(-1)
 
-    def jacobian(self, z: np.ndarray) -> np.ndarray:
-        """Central differences, grouping the initial states of all segments (independent)."""
+    def _state_blocks(self, z: np.ndarray):
+        """Central differences of the residuals of each segment by its own initial state k
+        (all segments perturbed at once: they are independent): [(cols, (S, n*3))] per k."""
         S, n = self.seg.y.shape[:2]
-        m = S * n * 3
-        J = np.zeros((m, len(z)))
-        for c in range(self.Pf):
-            h = 1e-6 * max(abs(z[c]), 1e-3)
-            zp, zm = z.copy(), z.copy()
-            zp[c] += h
-            zm[c] -= h
-            J[:, c] = (self.residual(zp) - self.residual(zm)) / (2 * h)
+        out = []
         for k in range(6):
             cols = self.Pf + 6 * np.arange(S) + k
             h = 1e-6 * np.maximum(np.abs(z[cols]), 1e-2)
             zp, zm = z.copy(), z.copy()
             zp[cols] += h
             zm[cols] -= h
-            d = (self.residual(zp) - self.residual(zm)).reshape(S, n * 3) / (2 * h[:, None])
+            out.append((cols, (self.residual(zp) - self.residual(zm)).reshape(S, n * 3) / (2 * h[:, None])))
+        return out
+
+    def _theta_columns(self, z: np.ndarray) -> np.ndarray:
+        cols = []
+        for c in range(self.Pf):
+            h = 1e-6 * max(abs(z[c]), 1e-3)
+            zp, zm = z.copy(), z.copy()
+            zp[c] += h
+            zm[c] -= h
+            cols.append((self.residual(zp) - self.residual(zm)) / (2 * h))
+        return np.stack(cols, axis=1)
+
+    def jacobian(self, z: np.ndarray) -> np.ndarray:
+        """Central differences, grouping the initial states of all segments (independent)."""
+        S, n = self.seg.y.shape[:2]
+        m = S * n * 3
+        J = np.zeros((m, len(z)))
+        J[:, :self.Pf] = self._theta_columns(z)
+        for cols, d in self._state_blocks(z):
             for s in range(S):
                 J[s * n * 3:(s + 1) * n * 3, cols[s]] = d[s]
         return J
+
+    def jacobian_sparse(self, z: np.ndarray):
+        """The same Jacobian as a sparse matrix (theta columns dense, a block per segment)."""
+        from scipy.sparse import csr_matrix
+
+        S, n = self.seg.y.shape[:2]
+        m = S * n * 3
+        th = self._theta_columns(z)
+        rows = [np.repeat(np.arange(m), self.Pf)]
+        cols = [np.tile(np.arange(self.Pf), m)]
+        vals = [th.reshape(-1)]
+        seg_rows = np.arange(m).reshape(S, n * 3)
+        for c, d in self._state_blocks(z):
+            rows.append(seg_rows.reshape(-1))
+            cols.append(np.repeat(c, n * 3))
+            vals.append(d.reshape(-1))
+        return csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(m, len(z)))
+
+    def fit_rms(self, z: np.ndarray) -> np.ndarray:
+        """RMS of simulated minus logged x, y, psi (m, m, rad) over every segment."""
+        X = self.simulate(z)
+        e = np.nan_to_num(X[..., :3] - self.seg.y, nan=1e6, posinf=1e6, neginf=-1e6)
+        return np.sqrt((e ** 2).reshape(-1, 3).mean(axis=0))
 
 
 def _hac_meat(scores: np.ndarray, L: int) -> np.ndarray:
@@ -859,29 +900,86 @@ def _variants(proj: np.ndarray, S: int, n: int, T: np.ndarray) -> dict:
     return out
 
 
-def fit_output_error(log: IdLog, model: Model, theta0: np.ndarray, diff: DiffSettings = DiffSettings(),
-                     segment: float = 10.0, substeps: int = 2, hac: bool = True,
-                     sigma_floor: tuple[float, float, float] = (1e-4, 1e-4, 1e-4)) -> Estimate:
-    """Output-error (multiple-shooting) estimate from theta0 and its covariance interval."""
+OE_PRESEGMENT = 2.0
+"""The output error first fits segments of this length (s) from the LS start, then the
+requested ``segment`` from there. On logs where the hull turns fast (steps of thrust spin
+the Table I hull at 10 rad/s and more) 10 s segments are so sensitive to the parameters that
+the fit from a start a few % off ends in a local minimum (measured: 4.9 % off); 2 s segments
+keep the problem nearly linear and reach the optimum, which the 10 s fit then refines."""
+OE_ROTATION_PER_SUBSTEP = 0.1
+"""RK4 substeps per sample interval of the output-error simulation: enough that the largest
+yaw rate in the log turns the hull by at most this much (rad) per substep, and at least 2."""
+OE_SPARSE_ABOVE = 200
+"""Free variables above which the trust-region steps use LSMR on the sparse Jacobian (one
+dense block of parameters, a small block per segment) instead of a dense SVD."""
+
+
+def oe_substeps(r_max: float, dt: float) -> int:
+    """RK4 substeps per sample for a log whose largest yaw rate is ``r_max`` (see
+    OE_ROTATION_PER_SUBSTEP)."""
+    if not math.isfinite(r_max):
+        return 2
+    return max(2, int(math.ceil(abs(r_max) * dt / OE_ROTATION_PER_SUBSTEP - 1e-9)))
+
+
+def _oe_solve(prob: "_OEProblem", z0: np.ndarray):
     from scipy.optimize import least_squares
 
+    tol = dict(xtol=1e-10, ftol=1e-10, gtol=1e-10, max_nfev=300)
+    if len(z0) > OE_SPARSE_ABOVE:
+        return least_squares(prob.residual, z0, jac=prob.jacobian_sparse, method="trf", tr_solver="lsmr",
+                             x_scale="jac", **tol)
+    return least_squares(prob.residual, z0, jac=prob.jacobian, method="trf", tr_solver="exact", **tol)
+
+
+def fit_output_error(log: IdLog, model: Model, theta0: np.ndarray, diff: DiffSettings = DiffSettings(),
+                     segment: float = 10.0, substeps: int | None = None, hac: bool = True,
+                     sigma_floor: tuple[float, float, float] = (1e-4, 1e-4, 1e-4),
+                     presegment: float | None = OE_PRESEGMENT) -> Estimate:
+    """Output-error (multiple-shooting) estimate from theta0 and its covariance interval.
+
+    With ``presegment`` shorter than ``segment``, a first fit on segments of ``presegment`` s
+    gives the start (parameters and the initial states of the long segments); the long fit
+    is kept unless it fits the log clearly worse than the short one (then the short one is
+    the estimate, and ``info['stages']`` says so). ``substeps`` None: :func:`oe_substeps`."""
     dt = log.dt
     nu_g, _, sm = differentiate(log.eta, dt, diff)
+    if substeps is None:
+        substeps = oe_substeps(float(np.max(np.abs(nu_g[:, 2]))), dt)
     seg = _segments(log, segment, nu_g, sm)
     floor = np.asarray(sigma_floor)
-    sigma = np.maximum(noise_std(log.eta, dt, DiffSettings(AUTO_WINDOWS[0], 4)), floor)
+    sigma0 = np.maximum(noise_std(log.eta, dt, DiffSettings(AUTO_WINDOWS[0], 4)), floor)
+    sigma = sigma0
     theta0 = np.asarray(theta0, dtype=float)
     # reference values: the start (LS) estimate, kept away from zero for the linear ones
     ref = np.where(np.isin(np.array(model.names), BASE), theta0,
                    np.maximum(np.abs(theta0), np.array([model.nominal[n] for n in model.names]) * 0.1))
     x0 = seg.x0
     theta = theta0.copy()
+    stages = []
+    pre = None
+    n_long = seg.y.shape[1]
+    if presegment is not None and presegment < segment:
+        k = max(1, int(round(segment / presegment)))
+        n_short = max(n_long // k, 5)
+        if n_short < n_long:
+            seg1 = _segments(log, n_short * dt, nu_g, sm)
+            prob1 = _OEProblem(model, seg1, dt, ref, sigma, substeps)
+            res1 = _oe_solve(prob1, prob1.pack(theta, seg1.x0))
+            states = prob1.simulate(res1.x).reshape(-1, 6)
+            starts = np.arange(seg.y.shape[0]) * n_long
+            if starts[-1] < len(states) and np.all(np.isfinite(states[starts])):
+                theta, x0 = prob1.theta(res1.x), states[starts]
+            rms1 = prob1.fit_rms(res1.x)
+            pre = (seg1, prob1.theta(res1.x), res1.x[prob1.Pf:].reshape(prob1.S, 6), rms1)
+            stages.append({"segment_s": float(n_short * dt), "segments": int(prob1.S), "nfev": int(res1.nfev),
+                           "status": int(res1.status), "fit_rms": rms1.tolist(),
+                           "solver": "lsmr" if len(res1.x) > OE_SPARSE_ABOVE else "exact"})
     history = []
     for it in range(2):
         prob = _OEProblem(model, seg, dt, ref, sigma, substeps)
         z0 = prob.pack(theta, x0)
-        res = least_squares(prob.residual, z0, jac=prob.jacobian, method="trf", tr_solver="exact",
-                            xtol=1e-10, ftol=1e-10, gtol=1e-10, max_nfev=300)
+        res = _oe_solve(prob, z0)
         theta, x0 = prob.theta(res.x), res.x[prob.Pf:].reshape(prob.S, 6)
         r = res.fun.reshape(prob.S, -1, 3) * sigma
         history.append({"iteration": it, "cost": float(res.cost), "nfev": int(res.nfev), "status": int(res.status),
@@ -889,6 +987,15 @@ def fit_output_error(log: IdLog, model: Model, theta0: np.ndarray, diff: DiffSet
         n_obs = r.size
         dof_frac = max(1.0 - res.x.size / n_obs, 0.1)
         sigma = np.maximum(np.sqrt((r ** 2).reshape(-1, 3).mean(axis=0) / dof_frac), floor)
+    rms = _OEProblem(model, seg, dt, ref, sigma, substeps).fit_rms(res.x)
+    stages.append({"segment_s": float(n_long * dt), "segments": int(seg.y.shape[0]),
+                   "nfev": int(sum(h["nfev"] for h in history)), "fit_rms": rms.tolist(), "kept": True})
+    if pre is not None and np.any(rms > 3.0 * np.maximum(pre[3], sigma0)):
+        # the long segments did not fit from the short fit's start: the short fit is the estimate
+        seg, theta, x0 = pre[0], pre[1], pre[2]
+        stages[-1]["kept"] = False
+        stages[0]["kept"] = True
+        sigma = np.maximum(pre[3], floor)
     # covariance at the solution, with the final weights
     prob = _OEProblem(model, seg, dt, ref, sigma, substeps)
     z = prob.pack(theta, x0)
@@ -920,7 +1027,8 @@ def fit_output_error(log: IdLog, model: Model, theta0: np.ndarray, diff: DiffSet
             "residual_rms": {"x": float(np.sqrt((r3[:, 0] ** 2).mean()) * sigma[0]),
                              "y": float(np.sqrt((r3[:, 1] ** 2).mean()) * sigma[1]),
                              "psi": float(np.sqrt((r3[:, 2] ** 2).mean()) * sigma[2])},
-            "s2": s2, "hac_bandwidth": int(lag), "iterations": history,
+            "s2": s2, "hac_bandwidth": int(lag), "iterations": history, "stages": stages,
+            "substeps": int(substeps),
             "gauss_newton_sd": sd_gn.tolist(),
             "sd_alternatives": _variants(proj, S, n, T),
             "initial_states": x0.tolist(), "segment_t0": seg.t[:, 0].tolist()}
@@ -954,17 +1062,18 @@ def validate(log: IdLog, split: int, model: Model, theta: np.ndarray, diff: Diff
     nu_d, _, sm = differentiate(log.eta, dt, diff)
     nu0 = log.nu if log.nu is not None else nu_d
     p = model.full(theta)
+    sub = oe_substeps(float(np.max(np.abs(nu0[:, 2]))), dt)
     val = log.slice(split, len(log.t))
     K = len(val.t)
     x0 = np.concatenate([log.eta[split], nu0[split]])
-    free = model.simulate(x0, val.thrust[:-1], dt, p)
+    free = model.simulate(x0, val.thrust[:-1], dt, p, sub)
     n = max(int(round(segment / dt)), 2)
     starts = list(range(0, K - 1, n))
     reinit = np.empty((K, 6))
     for a in starts:
         b = min(a + n, K - 1)
         xa = np.concatenate([log.eta[split + a], nu0[split + a]])
-        reinit[a:b + 1] = model.simulate(xa, val.thrust[a:b], dt, p)
+        reinit[a:b + 1] = model.simulate(xa, val.thrust[a:b], dt, p, sub)
     return {"t": val.t, "logged": val.eta, "logged_nu": val.nu, "free": free, "reinit": reinit,
             "free_run": _metrics(val.eta, free, val.nu, free[:, 3:]),
             "reinitialised": {**_metrics(val.eta, reinit, val.nu, reinit[:, 3:]), "every_s": float(n * dt)},
@@ -995,11 +1104,13 @@ class IdResult:
         return self.final.as_dict()
 
 
-def identify(log: IdLog, options: Sequence[str] = (), output_error: bool = False, bootstrap: int = 200,
+def identify(log: IdLog, options: Sequence[str] = (), output_error: bool = True, bootstrap: int = 200,
              seed: int = 0, diff: DiffSettings | None = None, segment: float = 10.0,
              fit_fraction: float = 0.7, model_name: str = "roboat") -> IdResult:
     """Fit on the first ``fit_fraction`` of the log, validate on the rest. ``diff`` None:
-    the window is chosen from the log's noise (:func:`choose_diff`)."""
+    the window is chosen from the log's noise (:func:`choose_diff`). ``output_error``
+    (default): the LS estimate refined by output error (:func:`fit_output_error`), which is
+    the final estimate; False: the LS alone (docs/identification.md compares the two)."""
     options = tuple(o for o in OPTIONS if o in options)
     model = Model.make(options, model_name)
     if not (0.1 <= fit_fraction <= 0.95):
@@ -1046,7 +1157,7 @@ def identify(log: IdLog, options: Sequence[str] = (), output_error: bool = False
     if not output_error and auto is not None and diff.window > AUTO_WINDOWS[0]:
         warning = (f"the log is noisy (position/heading noise std {', '.join(f'{x:.3g}' for x in auto['noise_std'])}): "
                    "the LS estimate is biased by errors in variables and its bootstrap interval does not cover "
-                   "that bias; use --output-error")
+                   "that bias; use the output error (the default: drop --least-squares)")
     settings = {"warning": warning,
                 "options": list(options), "output_error": bool(output_error), "bootstrap": int(bootstrap),
                 "seed": int(seed), "window_s": diff.window, "window_auto": auto, "window_samples": int(w), "order": diff.order,

@@ -160,7 +160,7 @@ class AbortWorkerSpec(_Strict):
     run: str = Field(description="Run label or run-id prefix")
     how: Literal["kill", "segv", "exit", "hang"] = Field(
         "kill", description="kill: SIGKILL (as the OOM killer); segv: SIGSEGV (as a crash in a native library, "
-                            "no core file); exit: os._exit(70); hang: block SIGINT/SIGTERM and sleep (as a run "
+                            "no core file); exit: os._exit(70); hang: block SIGINT/SIGTERM/SIGHUP and sleep (as a run "
                             "stuck in native code: only SIGKILL ends it)")
     at: float = Field(1.0, ge=0, description="Simulated time at which the worker dies, s")
 

@@ -130,7 +130,7 @@ def _abort_observer(spec: dict):
             if spec["how"] == "exit":
                 os._exit(70)
             if spec["how"] == "hang":
-                signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+                signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM, signal.SIGHUP})
                 while True:
                     time.sleep(1.0)
             if spec["how"] == "segv":

@@ -113,7 +113,7 @@ cases:
   - {id: replay-odd-valid-no-final-newline, argv: [replay, --thrust, "{files}/thrust_no_final_newline.csv", --duration, "2", --out, "{tmp}/nofinal.csv"], exit: 0, message: "(21 rows)", writes: ["{tmp}/nofinal.csv"]}
   - {id: replay-odd-valid-spaces, argv: [replay, --thrust, "{files}/thrust_spaces.csv", --duration, "2", --out, "{tmp}/spaces.csv"], exit: 0, message: "(21 rows)", writes: ["{tmp}/spaces.csv"]}
   # ------------------------------------------------------------------ excite
-  - {id: excite-bad-kind, argv: [excite, --out, "{out}.csv", --kind, chirp], message: "--kind 'chirp': allowed values multisine, prbs"}
+  - {id: excite-bad-kind, argv: [excite, --out, "{out}.csv", --kind, chirp], message: "--kind 'chirp': allowed values multisine, prbs, steps"}
   - {id: excite-negative-duration, argv: [excite, --out, "{out}.csv", --duration, "-5"], message: "--duration -5.0: must be a finite number > 0 s"}
   - {id: excite-amplitude-too-large, argv: [excite, --out, "{out}.csv", --amplitude, "2"], message: "--amplitude 2.0: must be in (0, 1]"}
   - {id: excite-bad-band, argv: [excite, --out, "{out}.csv", --band, "0.1"], message: "--band '0.1': expected f_min,f_max in Hz"}
