@@ -60,6 +60,8 @@ import numpy as np
 from testbed.errors import TestbedError
 
 KINDS = ("multisine", "prbs", "steps")
+MAX_ROWS = 10_000_000
+"""More rows than this (e.g. --duration 1e9) is a flag mistake, not an excitation."""
 DEFAULT_AMPLITUDE = {"multisine": 0.3, "prbs": 0.2, "steps": 0.5}
 """Largest thruster peak as a fraction of the thrust limit (PRBS has crest factor 1, a
 multisine ~3, so the PRBS default is lower for a similar speed range)."""
@@ -159,6 +161,8 @@ def excitation(kind: str = "multisine", duration: float = 300.0, seed: int = 0, 
         raise ExcitationError(f"--duration {duration}: must be a finite number > 0 s")
     if not (math.isfinite(dt) and 0 < dt <= duration / 10):
         raise ExcitationError(f"--dt {dt}: must be a finite number in (0, duration/10] s")
+    if duration / dt > MAX_ROWS:
+        raise ExcitationError(f"--duration {duration} / --dt {dt}: {duration / dt:.3g} rows; at most {MAX_ROWS}")
     amp = DEFAULT_AMPLITUDE[kind] if amplitude is None else amplitude
     if not (math.isfinite(amp) and 0 < amp <= 1):
         raise ExcitationError(f"--amplitude {amp}: must be in (0, 1] (fraction of the thrust limit)")

@@ -594,10 +594,12 @@ def run_entry(entry: Entry, out_dir: Path):
 
 
 def _select(entries: list[Entry], only) -> list[Entry]:
-    if not only:
+    if only is None:
         return entries
     names = [s.strip() for s in (only.split(",") if isinstance(only, str) else only) if s.strip()]
     known = {e.name: e for e in entries}
+    if not names:
+        raise RegressionError(f"--only {only!r}: no entry named; the set has: {', '.join(known)}")
     bad = [n for n in names if n not in known]
     if bad:
         raise RegressionError(f"unknown regression entry {', '.join(bad)}; the set has: {', '.join(known)}")

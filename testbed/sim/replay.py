@@ -26,6 +26,8 @@ from testbed.logs.csv_io import check_increasing, parse_numbers, read_rows, writ
 THRUST_COLUMNS = ("t", "u1", "u2", "u3", "u4")
 STATE_COLUMNS = ("t", "x", "y", "psi", "u", "v", "r")
 PLANTS = ("nominal", "field")
+MAX_ROWS = 10_000_000
+"""More output rows than this (e.g. --duration 1e9) is a flag mistake, not a replay."""
 
 
 class InputError(TestbedError):
@@ -114,6 +116,9 @@ def replay(times: np.ndarray, thrust: np.ndarray, duration: float, dt_out: float
         raise InputError(f"--duration {duration}: must be a finite number > 0 s")
     if not (dt_out > 0 and math.isfinite(dt_out)):
         raise InputError(f"--dt {dt_out}: must be a finite number > 0 s")
+    if duration / dt_out > MAX_ROWS:
+        raise InputError(f"--duration {duration} / --dt {dt_out}: {duration / dt_out:.3g} output rows; at most "
+                         f"{MAX_ROWS}")
     initial = np.asarray(initial, dtype=float)
     if initial.shape != (6,) or not np.all(np.isfinite(initial)):
         raise InputError(f"--initial: expected 6 finite numbers x,y,psi,u,v,r, got {initial}")

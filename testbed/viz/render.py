@@ -745,6 +745,10 @@ def _write_png(path: Path, img: np.ndarray) -> None:
         tmp.unlink(missing_ok=True)
 
 
+MAX_FRAMES = 1_000_000
+"""More frames than this is a flag mistake (e.g. --speed 1e-6), not a video."""
+
+
 def _frame_times(t0: float, t1: float, fps: float, speed: float) -> int:
     return int(math.floor((t1 - t0) * fps / speed + 1e-9)) + 1
 
@@ -823,6 +827,9 @@ def _render(mcap_path: Path, out_path: Path, *, camera, size, fps, speed, still_
         raise TestbedError(f"empty time range [{t0}, {t1}] (logged states cover "
                          f"[{view.t_begin}, {view.t_end}] s)")
     n = _frame_times(t0, t1, fps, speed)
+    if n > MAX_FRAMES:
+        raise TestbedError(f"--fps {fps} and --speed {speed}: {n} frames for {t1 - t0:.1f} s of run; at most "
+                           f"{MAX_FRAMES} (raise --speed)")
     k_still = int(round(STILL_FRACTION * (n - 1)))
     fr = _FrameRenderer(view, camera, size, quality=quality, overlays=overlays, text=text, fps=fps, speed=speed)
     pose0 = fr.pose(t0)

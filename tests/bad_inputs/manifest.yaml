@@ -108,6 +108,7 @@ cases:
   - {id: replay-unknown-effect, argv: [replay, --thrust, "{files}/thrust_crlf.csv", --duration, "1", --plant, field, --field-effects, "wind,tides", --out, "{out}.csv"], message: "unknown effect(s) tides"}
   - {id: replay-out-folder, argv: [replay, --thrust, "{files}/thrust_crlf.csv", --duration, "1", --out, "{files}"], message: "is a folder; expected a file name"}
   - {id: replay-missing-duration, argv: [replay, --thrust, "{files}/thrust_crlf.csv", --out, "{out}.csv"], message: "Missing option '--duration'"}
+  - {id: replay-huge-duration, argv: [replay, --thrust, "{files}/thrust_crlf.csv", --duration, "1e9", --out, "{out}.csv"], message: "output rows; at most 10000000"}
   - {id: replay-odd-valid-crlf, argv: [replay, --thrust, "{files}/thrust_crlf.csv", --duration, "2", --out, "{tmp}/crlf.csv"], exit: 0, message: "(21 rows)", writes: ["{tmp}/crlf.csv"]}
   - {id: replay-odd-valid-bom, argv: [replay, --thrust, "{files}/thrust_bom.csv", --duration, "2", --out, "{tmp}/bom.csv"], exit: 0, message: "(21 rows)", writes: ["{tmp}/bom.csv"]}
   - {id: replay-odd-valid-no-final-newline, argv: [replay, --thrust, "{files}/thrust_no_final_newline.csv", --duration, "2", --out, "{tmp}/nofinal.csv"], exit: 0, message: "(21 rows)", writes: ["{tmp}/nofinal.csv"]}
@@ -120,6 +121,7 @@ cases:
   - {id: excite-seed-negative, argv: [excite, --out, "{out}.csv", --seed, "-1"], message: "--seed -1: must be >= 0"}
   - {id: excite-out-folder, argv: [excite, --out, "{files}"], message: "is a folder; expected a file name"}
   - {id: excite-missing-out, argv: [excite], message: "Missing option '--out'"}
+  - {id: excite-huge-duration, argv: [excite, --out, "{out}.csv", --duration, "1e9"], message: "rows; at most 10000000"}
   # ------------------------------------------------------------------ identify
   - {id: identify-missing-file, argv: [identify, "{tmp}/nope.csv", --out, "{out}"], message: "nope.csv: no such file"}
   - {id: identify-empty-file, argv: [identify, "{files}/empty.txt", --out, "{out}"], message: "empty.txt: empty file; expected header t,x,y,psi"}
@@ -161,6 +163,8 @@ cases:
   - {id: render-speed-negative, argv: [render, "{gen}/run.mcap", --speed, "-1", --out, "{out}.mp4"], message: "--speed -1.0: must be a finite number > 0"}
   - {id: render-unknown-camera, argv: [render, "{gen}/run.mcap", --camera, "chase:nobody", --size, 64x48, --out, "{out}.mp4"], message: "unknown vessel 'nobody'"}
   - {id: render-out-not-mp4, argv: [render, "{gen}/run.mcap", --out, "{out}.txt"], message: "expected a file name ending in .mp4"}
+  - {id: render-truncated, argv: [render, "{gen}/truncated.mcap", --out, "{out}.mp4"], message: "truncated.mcap: the log has no"}
+  - {id: render-speed-tiny, argv: [render, "{gen}/run.mcap", --speed, "1e-9", --size, 64x48, --out, "{out}.mp4"], message: "frames for"}
   # ------------------------------------------------------------------ sweep
   - {id: sweep-missing-study, argv: [sweep, "{tmp}/nope.yaml", --out, "{out}"], message: "nope.yaml: no such file; expected a study YAML"}
   - {id: sweep-empty-study, argv: [sweep, "{files}/empty.txt", --out, "{out}"], message: "got an empty file"}
@@ -177,6 +181,7 @@ cases:
   - {id: sweep-missing-out, argv: [sweep, "{files}/study_zero_samples.yaml"], message: "Missing option '--out'"}
   # ------------------------------------------------------------------ regress
   - {id: regress-unknown-entry, argv: [regress, --only, S9, --out, "{out}"], message: "unknown regression entry S9; the set has: "}
+  - {id: regress-only-empty, argv: [regress, --only, ",", --out, "{out}"], message: "--only ',': no entry named"}
   - {id: regress-out-is-file, argv: [regress, --only, S1, --out, "{files}/random.bin"], message: "exists and is not a folder"}
   - {id: regress-artifacts-is-file, argv: [regress, --only, S1, --out, "{out}", --artifacts, "{files}/random.bin"], message: "--artifacts"}
   - {id: regress-unknown-option, argv: [regress, --baseline, x], message: "No such option: --baseline"}
@@ -197,6 +202,7 @@ cases:
   - {id: bench-render-missing-file, argv: [bench, render, "{tmp}/nope.mcap"], message: "nope.mcap: no such file"}
   - {id: bench-render-empty-file, argv: [bench, render, "{files}/empty.txt"], message: "empty file; expected an MCAP run log"}
   - {id: bench-render-foreign-mcap, argv: [bench, render, "{files}/foreign.mcap"], message: "no 'model.xml' attachment"}
+  - {id: bench-render-truncated, argv: [bench, render, "{gen}/truncated.mcap"], message: "the log has no"}
   - {id: bench-render-json-folder, argv: [bench, render, "{gen}/run.mcap", --json, "{files}"], message: "is a folder; expected a file name"}
   - {id: bench-unknown-subcommand, argv: [bench, gpu], message: "No such command 'gpu'"}
   - {id: unknown-command, argv: [fly], message: "No such command 'fly'"}
