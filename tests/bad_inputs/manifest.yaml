@@ -142,7 +142,7 @@ cases:
   - {id: identify-bootstrap-negative, argv: [identify, "{files}/id_nan.csv", --bootstrap, "-1", --out, "{out}"], message: "--bootstrap -1: must be >= 0"}
   - {id: identify-window-zero, argv: [identify, "{files}/id_nan.csv", --window, "0", --out, "{out}"], message: "--window 0.0: must be a finite number > 0 s"}
   - {id: identify-out-is-file, argv: [identify, "{files}/id_nan.csv", --out, "{files}/random.bin"], message: "exists and is not a folder"}
-  - {id: identify-odd-valid-bom-crlf-spaces, argv: [identify, "{gen}/id_odd.csv", --bootstrap, "20", --out, "{out}"], exit: 0, message: "wrote", writes: ["{out}/params.json", "{out}/report.md"]}
+  - {id: identify-odd-valid-bom-crlf-spaces, argv: [identify, "{gen}/id_odd.csv", --least-squares, --bootstrap, "20", --out, "{out}"], exit: 0, message: "wrote", writes: ["{out}/params.json", "{out}/report.md"]}
   # ------------------------------------------------------------------ identify-study
   - {id: identify-study-zero-seeds, argv: [identify-study, --seeds, "0", --out, "{out}"], message: "--seeds and --workers must be >= 1"}
   - {id: identify-study-zero-workers, argv: [identify-study, --workers, "0", --out, "{out}"], message: "--seeds and --workers must be >= 1"}
