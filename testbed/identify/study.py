@@ -29,12 +29,12 @@ from __future__ import annotations
 import json
 import math
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
 from testbed.identify.fit import BASE, IdLog, Model, identify
+from testbed.workers import pmap
 from testbed.identify.report import _jsonable
 
 FIELD_CASES = (("current", ("current",)), ("wind", ("wind",)), ("thruster lag", ("thrusters",)),
@@ -200,10 +200,8 @@ def run_study(out: Path, seeds: int = 20, excitation_seed: int = 0, duration: fl
     t0 = time.perf_counter()
     runs = []
     if workers > 1 and seeds > 1:
-        with ProcessPoolExecutor(workers) as pool:
-            for r in pool.map(_coverage_run, range(1, seeds + 1), [duration] * seeds, [bootstrap] * seeds):
-                runs.append(r)
-                tick(f"coverage seed {len(runs)}")
+        runs = pmap(_coverage_run, [(s, duration, bootstrap) for s in range(1, seeds + 1)], workers,
+                    on_each=lambda n: tick(f"coverage seed {n}"))
     else:
         for s in range(1, seeds + 1):
             runs.append(_coverage_run(s, duration, bootstrap))
@@ -253,10 +251,7 @@ def run_study(out: Path, seeds: int = 20, excitation_seed: int = 0, duration: fl
         args.insert(3, [s3_duration] * len(jobs))
         s3runs = []
         if workers > 1:
-            with ProcessPoolExecutor(min(workers, len(jobs))) as pool:
-                for r in pool.map(_s3_run, *args):
-                    s3runs.append(r)
-                    tick(f"S3 {r['label']}")
+            s3runs = pmap(_s3_run, list(zip(*args)), min(workers, len(jobs)))
         else:
             for a in zip(*args):
                 s3runs.append(_s3_run(*a))
