@@ -81,7 +81,7 @@ cases:
   - {id: check-controller-settings-unknown-field, argv: [check-controller, pi, --settings, '{"warp": 1}'], message: "--settings"}
   - {id: check-controller-json-folder, argv: [check-controller, pi, --json, "{files}"], message: "is a folder; expected a file name"}
   # ------------------------------------------------------------------ reproduce
-  - {id: reproduce-unknown-test, argv: [reproduce, --only, S9, --out, "{out}"], message: "unknown scenario 'S9'"}
+  - {id: reproduce-unknown-test, argv: [reproduce, --only, S9, --out, "{out}"], message: "Invalid value for '--only': unknown 'S9'; allowed"}
   - {id: reproduce-only-empty, argv: [reproduce, --only, ",", --out, "{out}"], message: "--only ',': expected comma-separated test names"}
   - {id: reproduce-duration-negative, argv: [reproduce, --only, S1, --duration, "-1", --out, "{out}"], message: "--duration -1.0: must be a finite number > 0 s"}
   - {id: reproduce-duration-text, argv: [reproduce, --duration, abc, --out, "{out}"], message: "Invalid value for '--duration'"}
