@@ -84,10 +84,10 @@ def test_pattern_choices_still_accept_their_forms():
     for ok in (None, "", "local", "tcp://127.0.0.1:8786", "tls://scheduler.example:8786"):
         assert cli._check_scheduler(ok) == ok
     for bad in ("chase:", "chase", "front"):
-        with pytest.raises(typer.BadParameter):
+        with pytest.raises(typer.BadParameter, match="allowed overview, top or chase:VESSEL"):
             cli._check_camera(bad)
     for bad in ("tcp://host", "tcp://:8786", "localhost:8786"):
-        with pytest.raises(typer.BadParameter):
+        with pytest.raises(typer.BadParameter, match="allowed local or a Dask scheduler address"):
             cli._check_scheduler(bad)
     assert cli._comma_choices(cli.FIELD_EFFECT_CHOICES)("wind, current") == "wind, current"
     from testbed.reports.reproduce import E_TESTS, S_TESTS

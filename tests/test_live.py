@@ -239,7 +239,7 @@ def test_an_interrupted_live_run_shuts_the_server_down(sig, tmp_path):
             proc.kill()
             proc.wait()
     assert proc.returncode == 130
-    with pytest.raises(OSError):
+    with pytest.raises(OSError, match=r"(?i)refused|errno"):     # the server is gone: nothing listens
         socket.create_connection(("127.0.0.1", port), timeout=2).close()
     rec = read_run(tmp_path / "r" / "run.mcap")
     assert rec.complete and any(e.name == "interrupted" for e in rec.events)

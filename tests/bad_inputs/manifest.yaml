@@ -98,14 +98,14 @@ cases:
   - {id: replay-short-row, argv: [replay, --thrust, "{files}/thrust_short_row.csv", --duration, "1", --out, "{out}.csv"], message: "row 3: 3 fields, header has 5"}
   - {id: replay-late-start, argv: [replay, --thrust, "{files}/thrust_late_start.csv", --duration, "1", --out, "{out}.csv"], message: "must be <= 0"}
   - {id: replay-wrong-kind-state-log, argv: [replay, --thrust, "{files}/state_log.csv", --duration, "1", --out, "{out}.csv"], message: "missing column(s) u1,u2,u3,u4"}
-  - {id: replay-bad-plant, argv: [replay, --thrust, "{files}/thrust_crlf.csv", --duration, "1", --plant, rough, --out, "{out}.csv"], message: "--plant 'rough': allowed values nominal, field"}
+  - {id: replay-bad-plant, argv: [replay, --thrust, "{files}/thrust_crlf.csv", --duration, "1", --plant, rough, --out, "{out}.csv"], message: "Invalid value for '--plant': Value error, 'rough' is not one of 'nominal', 'field'"}
   - {id: replay-bad-initial, argv: [replay, --thrust, "{files}/thrust_crlf.csv", --duration, "1", --initial, "1,2", --out, "{out}.csv"], message: "--initial '1,2': expected 6 numbers"}
   - {id: replay-dt-zero, argv: [replay, --thrust, "{files}/thrust_crlf.csv", --duration, "1", --dt, "0", --out, "{out}.csv"], message: "--dt 0.0: must be a finite number > 0 s"}
   - {id: replay-duration-zero, argv: [replay, --thrust, "{files}/thrust_crlf.csv", --duration, "0", --out, "{out}.csv"], message: "--duration 0.0: must be a finite number > 0 s"}
   - {id: replay-physics-dt-inf, argv: [replay, --thrust, "{files}/thrust_crlf.csv", --duration, "1", --physics-dt, inf, --out, "{out}.csv"], message: "--physics-dt inf: must be a finite number > 0 s"}
   - {id: replay-seed-negative, argv: [replay, --thrust, "{files}/thrust_crlf.csv", --duration, "1", --seed, "-3", --out, "{out}.csv"], message: "--seed -3: must be >= 0"}
   - {id: replay-effects-without-field, argv: [replay, --thrust, "{files}/thrust_crlf.csv", --duration, "1", --field-effects, wind, --out, "{out}.csv"], message: "--field-effects needs --plant field"}
-  - {id: replay-unknown-effect, argv: [replay, --thrust, "{files}/thrust_crlf.csv", --duration, "1", --plant, field, --field-effects, "wind,tides", --out, "{out}.csv"], message: "unknown effect(s) tides"}
+  - {id: replay-unknown-effect, argv: [replay, --thrust, "{files}/thrust_crlf.csv", --duration, "1", --plant, field, --field-effects, "wind,tides", --out, "{out}.csv"], message: "Invalid value for '--field-effects': unknown 'tides'; allowed (comma-separated): current, wind, thrusters"}
   - {id: replay-out-folder, argv: [replay, --thrust, "{files}/thrust_crlf.csv", --duration, "1", --out, "{files}"], message: "is a folder; expected a file name"}
   - {id: replay-missing-duration, argv: [replay, --thrust, "{files}/thrust_crlf.csv", --out, "{out}.csv"], message: "Missing option '--duration'"}
   - {id: replay-huge-duration, argv: [replay, --thrust, "{files}/thrust_crlf.csv", --duration, "1e9", --out, "{out}.csv"], message: "output rows; at most 10000000"}
@@ -114,7 +114,7 @@ cases:
   - {id: replay-odd-valid-no-final-newline, argv: [replay, --thrust, "{files}/thrust_no_final_newline.csv", --duration, "2", --out, "{tmp}/nofinal.csv"], exit: 0, message: "(21 rows)", writes: ["{tmp}/nofinal.csv"]}
   - {id: replay-odd-valid-spaces, argv: [replay, --thrust, "{files}/thrust_spaces.csv", --duration, "2", --out, "{tmp}/spaces.csv"], exit: 0, message: "(21 rows)", writes: ["{tmp}/spaces.csv"]}
   # ------------------------------------------------------------------ excite
-  - {id: excite-bad-kind, argv: [excite, --out, "{out}.csv", --kind, chirp], message: "--kind 'chirp': allowed values multisine, prbs, steps"}
+  - {id: excite-bad-kind, argv: [excite, --out, "{out}.csv", --kind, chirp], message: "Invalid value for '--kind': Value error, 'chirp' is not one of 'multisine', 'prbs', 'steps'"}
   - {id: excite-negative-duration, argv: [excite, --out, "{out}.csv", --duration, "-5"], message: "--duration -5.0: must be a finite number > 0 s"}
   - {id: excite-amplitude-too-large, argv: [excite, --out, "{out}.csv", --amplitude, "2"], message: "--amplitude 2.0: must be in (0, 1]"}
   - {id: excite-bad-band, argv: [excite, --out, "{out}.csv", --band, "0.1"], message: "--band '0.1': expected f_min,f_max in Hz"}
@@ -138,7 +138,7 @@ cases:
   - {id: identify-foreign-mcap, argv: [identify, "{files}/foreign.mcap", --out, "{out}"], message: "no /<vessel>/state topic"}
   - {id: identify-unknown-vessel, argv: [identify, "{gen}/run.mcap", --vessel, nobody, --out, "{out}"], message: "--vessel 'nobody': no such vessel in the log"}
   - {id: identify-vessel-on-csv, argv: [identify, "{files}/id_nan.csv", --vessel, leader, --out, "{out}"], message: "--vessel applies to MCAP logs"}
-  - {id: identify-bad-option, argv: [identify, "{files}/id_nan.csv", --options, cubic, --out, "{out}"], message: "--options 'cubic': unknown option(s) cubic"}
+  - {id: identify-bad-option, argv: [identify, "{files}/id_nan.csv", --options, cubic, --out, "{out}"], message: "Invalid value for '--options': unknown 'cubic'; allowed (comma-separated): quadratic, thrust-gain"}
   - {id: identify-bootstrap-negative, argv: [identify, "{files}/id_nan.csv", --bootstrap, "-1", --out, "{out}"], message: "--bootstrap -1: must be >= 0"}
   - {id: identify-window-zero, argv: [identify, "{files}/id_nan.csv", --window, "0", --out, "{out}"], message: "--window 0.0: must be a finite number > 0 s"}
   - {id: identify-out-is-file, argv: [identify, "{files}/id_nan.csv", --out, "{files}/random.bin"], message: "exists and is not a folder"}
@@ -176,7 +176,7 @@ cases:
   - {id: sweep-zero-samples, argv: [sweep, "{files}/study_zero_samples.yaml", --out, "{out}"], message: "design.samples"}
   - {id: sweep-zero-workers, argv: [sweep, "{files}/study_zero_samples.yaml", --workers, "0", --out, "{out}"], message: "--workers 0: must be >= 1"}
   - {id: sweep-negative-max-runs, argv: [sweep, "{files}/study_zero_samples.yaml", --max-runs, "-2", --out, "{out}"], message: "--max-runs -2: must be >= 0"}
-  - {id: sweep-bad-scheduler, argv: [sweep, "{files}/study_zero_samples.yaml", --scheduler, "my-laptop", --out, "{out}"], message: "--scheduler 'my-laptop': expected 'local' or a scheduler address"}
+  - {id: sweep-bad-scheduler, argv: [sweep, "{files}/study_zero_samples.yaml", --scheduler, "my-laptop", --out, "{out}"], message: "Invalid value for '--scheduler': 'my-laptop': allowed local or a Dask scheduler address"}
   - {id: sweep-out-is-file, argv: [sweep, "{files}/study_zero_samples.yaml", --out, "{files}/random.bin"], message: "exists and is not a folder"}
   - {id: sweep-missing-out, argv: [sweep, "{files}/study_zero_samples.yaml"], message: "Missing option '--out'"}
   # ------------------------------------------------------------------ regress
