@@ -396,12 +396,14 @@ def reproduce(out: Path, tests=None, duration: float | None = None, video: bool 
 
     t_start = time.perf_counter()
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     tests = list(tests) if tests else list(S_TESTS + E_TESTS)
     if seeds < 1:
         raise ValueError(f"seeds = {seeds}: must be >= 1")
     study, index, missing = plan_runs(out, tests, seeds, duration, tuned_dir, variants)
     res = sweep(study, out / "sweep", workers=workers, progress=progress)
+    if getattr(res, "interrupted", None):            # Ctrl-C / SIGTERM: no report from a partial matrix
+        print(f"reproduce: interrupted ({res.interrupted}); rerun the same command to resume", flush=True)
+        raise KeyboardInterrupt(res.interrupted)
     by_label = {r["label"]: r for r in res.records}
     sweep_wall = res.wall_time_s
     from testbed.scenario.schema import load

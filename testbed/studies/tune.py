@@ -63,8 +63,10 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from testbed.errors import TestbedError, load_yaml, read_text
 
-class TuneError(ValueError):
+
+class TuneError(TestbedError):
     """Bad tune input (spec file, controller, options): the message names the file and field."""
 
 
@@ -311,7 +313,7 @@ def read_tuned(controller: str, tuned_dir: str | Path | None = None) -> Optional
     p = Path(tuned_dir or tuned_dir_default()) / f"{controller}.yaml"
     if not p.is_file():
         return None
-    data = yaml.safe_load(p.read_text()) or {}
+    data = load_yaml(p, TuneError, "a tuned-settings YAML") or {}
     if not isinstance(data, dict) or data.get("controller") != controller:
         raise TuneError(f"{p}: not a tuned-settings file for '{controller}'")
     return data
@@ -347,10 +349,7 @@ def tuned_overrides(scenario: str, overrides: list[str] | None = None,
 
 def load_spec(path: str | Path) -> tuple[TuneSpec, str]:
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise TuneError(f"{path}: cannot read: {exc.strerror}") from None
+    text = read_text(path, TuneError, "a tuning spec YAML")
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
@@ -554,6 +553,8 @@ def tune(controller: str, out_dir: str | Path, spec_path: str | Path | None = No
             res = sweep(sp, db_dir, workers=workers, scheduler=scheduler, progress=progress, max_runs=cap)
         except StudyError as exc:
             raise TuneError(str(exc)) from None
+        if getattr(res, "interrupted", None):        # Ctrl-C / SIGTERM: stop; a rerun resumes
+            raise KeyboardInterrupt(res.interrupted)
         counts["planned"] += res.unique
         counts["ran"] += res.ran
         counts["skipped"] += res.skipped
