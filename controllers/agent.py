@@ -174,7 +174,10 @@ class Agent:
                                           and t - m.stamp <= st.max_message_age)
                       for m in sorted(self._latest.values(), key=lambda m: m.vessel_id)]
             others = [o for o in others if np.all(np.isfinite(o))]
-            plan = self.local_planner.plan(eta, gref[:Np + 1], ts, others, self.static_points)
+            nu = np.asarray(obs.nu, dtype=float)
+            c, s = np.cos(eta[2]), np.sin(eta[2])
+            v0 = np.array([c * nu[0] - s * nu[1], s * nu[0] + c * nu[1]])   # NED velocity (eq. 2)
+            plan = self.local_planner.plan(eta, gref[:Np + 1], ts, others, self.static_points, v0=v0)
             ref = plan.eta_d
             if N > Np:
                 ref = continue_plan(plan.eta_d, gref, self.local_planner.settings.heading_min_step)

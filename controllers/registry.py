@@ -189,14 +189,15 @@ def make_agent(vessel_id: str, controller: str | Any, params: FossenParams,
                controller_settings: Mapping[str, Any] | None = None, *, role: str = "leader",
                route=None, leader_id: str | None = None, leader_settings=None,
                follower_settings=None, local_planner: bool = True, local_planner_settings=None,
-               static_points=None, agent_settings=None, navigation=None):
+               static_points=None, agent_settings=None, navigation=None, fleets=None):
     """Convenience factory for an ``Agent``.
 
     role "leader" needs ``route`` (a ``Route``, or a mapping {waypoints, speed, closed});
     role "follower" needs ``leader_id``. ``controller`` is a spec (module docstring) or a
     ready Controller object. Settings may be dataclass instances or plain mappings.
     ``navigation``: {"settings": EKFSettings mapping, "initial": ((x, y, psi), (u, v, r))}
-    gives the agent its own EKF (the vessel has sensors), or None.
+    gives the agent its own EKF (the vessel has sensors), or None. ``fleets``: vessel -> the
+    leader of its fleet, for a follower's yield rules (``FollowerSettings.spacing = "safe"``).
     """
     from controllers.agent import Agent, AgentSettings
     from controllers.guidance import (FollowerPlanner, FollowerSettings, LeaderPlanner,
@@ -212,7 +213,8 @@ def make_agent(vessel_id: str, controller: str | Any, params: FossenParams,
     elif role == "follower":
         if not leader_id:
             raise ValueError("make_agent: role 'follower' needs leader_id")
-        guidance = FollowerPlanner(leader_id, _settings(FollowerSettings, follower_settings))
+        guidance = FollowerPlanner(leader_id, _settings(FollowerSettings, follower_settings), fleets=fleets,
+                                   vessel_id=vessel_id)
     else:
         raise ValueError(f"make_agent: role = {role!r}: allowed roles are ['follower', 'leader']")
     ast = _settings(AgentSettings, agent_settings)

@@ -68,7 +68,7 @@ def _leader_msg(t, x, y, psi, pred=None):
 
 def test_eq16_hand_example_with_offset_change():
     """Leader sails east (psi = pi/2) at 1 m/s along y = t; headway 1.0 s -> n1j = 2."""
-    st = FollowerSettings(headway=1.0, offset=2.0, offset_rate=0.5, history_length=30.0)
+    st = FollowerSettings(headway=1.0, offset=2.0, offset_rate=0.5, history_length=30.0, spacing="time")
     fp = FollowerPlanner("L", st)
     psi = math.pi / 2
     for k in range(0, 9):                         # history t = 0 .. 4 s
@@ -99,7 +99,7 @@ def test_eq16_hand_example_with_offset_change():
 
 
 def test_headway_rate_limit_and_rounding():
-    fp = FollowerPlanner("L", FollowerSettings(headway=1.0, offset=0.0, headway_rate=0.2))
+    fp = FollowerPlanner("L", FollowerSettings(headway=1.0, offset=0.0, headway_rate=0.2, spacing="time"))
     for k in range(41):
         t = k * TS
         fp.update([_leader_msg(t, t, 0.0, 0.0)])   # leader north at 1 m/s
@@ -112,7 +112,7 @@ def test_headway_rate_limit_and_rounding():
 
 
 def test_missing_history_uses_oldest_pose_and_no_leader_holds():
-    fp = FollowerPlanner("L", FollowerSettings(headway=5.0, offset=2.0))
+    fp = FollowerPlanner("L", FollowerSettings(headway=5.0, offset=2.0, spacing="time"))
     ref = fp.reference(0.0, np.array([1.0, 2.0, 0.3]), 3, TS)
     assert fp.status == "no_leader"
     np.testing.assert_allclose(ref, np.tile([1.0, 2.0, 0.3], (4, 1)))
@@ -125,7 +125,7 @@ def test_missing_history_uses_oldest_pose_and_no_leader_holds():
 
 def test_stale_predictions_extrapolate_or_hold():
     for policy in ("extrapolate", "hold"):
-        fp = FollowerPlanner("L", FollowerSettings(headway=0.0, offset=0.0, prediction_policy=policy,
+        fp = FollowerPlanner("L", FollowerSettings(headway=0.0, offset=0.0, prediction_policy=policy, spacing="time",
                                                    max_prediction_age=0.4))
         fp.update([_leader_msg(0.0, 10.0, 0.0, 0.0, [[10.0, 0.0], [10.5, 0.0]])])
         fp.update([_leader_msg(0.5, 10.5, 0.0, 0.0, [[10.5, 0.0], [11.0, 0.0]])])

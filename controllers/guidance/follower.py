@@ -37,6 +37,39 @@ Design choices where the paper is silent (all documented settings):
   predicted point (or the newest pose). So after a long loss of the leader's messages the
   follower's reference stops and the follower waits (logged by the runner as
   "messages_stale"), and resumes when messages return.
+
+Extension for slowing, stopping and reversing leaders (``spacing = "safe"``; ``"time"`` is
+eq. (14)-(16) exactly and stays selectable). A time headway degenerates when the leader
+slows down: at speed v the slot is v t1j behind the leader, and when the leader stops every
+slot slides onto the leader's final pose (plus its offset), so followers with the same
+offset converge on each other and on the leader. The extension measures the headway along
+the leader's *track* (its pose history, then its shared predictions, as a polyline with a
+signed arc length sigma: a step with a backward component, dp . [cos psi, sin psi] < 0,
+counts negative, so a reversing leader retraces its track instead of running it up):
+
+    gap_j(k+i)   = max( sigma1(k+i) - sigma1(a),  g_j ),   g_j = max(t1j v_s, g_min)   (14')
+    p~j(k+i)     = track(sigma1(k+i) - gap_j(k+i)) + R2(psi_track) [0, y1j]            (16')
+
+with sigma1(k+i) the leader's arc at k+i and sigma1(a) its arc at the paper's a = k + i -
+n1j. While the leader has sailed at least t1j v_s in the last t1j seconds (mean speed >=
+v_s = ``min_speed``) the first term wins and (16') *is* (16) (the same pose, computed by
+the same interpolation); below it the headway becomes the distance g_j: the formation
+keeps the geometry it has at speed v_s instead of collapsing. ``track(s)`` is the point of
+the most recent track segment that contains arc s (linear in position and heading), and
+behind the oldest known pose the track continues straight back along its heading (a
+follower starting in its slot behind a leader at rest has a slot there).
+
+Then each slot is kept ``slot_clearance`` from the predicted positions (at the same time
+step) of every vessel this follower *yields to*, by sliding it back along the track in
+steps of ``slide_step`` (at most ``max_slide``; if no clear point is found the farthest one
+is kept and ``status`` says "slot_blocked"). Yield rules (acyclic, so two followers never
+push each other's slots): a follower yields to its own leader; to a follower of the same
+fleet whose position projects ahead of its own on the leader's track (ties: the smaller
+name goes first); to the vessels of another fleet whose leader's name sorts before its own
+leader's (fleet priority); and to every vessel it has no fleet information about. Vessels
+it does not yield to are left to the local planner (they yield to it). ``status`` is
+"distance_headway" on steps where (14') is in distance mode and "slot_slid" where a slot
+slid back.
 """
 
 from __future__ import annotations
@@ -48,6 +81,7 @@ from collections import deque
 import numpy as np
 
 from controllers.guidance._util import check_bool, check_choice, coerce_float, unwrap_near
+from controllers.protocol import resample_prediction
 
 
 @dataclasses.dataclass(frozen=True)
@@ -73,6 +107,22 @@ class FollowerSettings:
     (last prediction, or last pose when predictions are stale); then the leader is held, s (>= 0)."""
     history_length: float = 120.0
     """Seconds of leader pose history kept (> headway + 1 s)."""
+    spacing: str = "safe"
+    """"safe" (default): the extension of the module docstring (distance headway below
+    ``min_speed``, slots kept clear of the vessels yielded to). "time": eq. (14)-(16) as
+    published."""
+    min_speed: float = 0.3
+    """"safe": leader speed v_s, m/s (> 0), below which the headway t1j becomes the distance
+    t1j v_s along the leader's track (eq. 14')."""
+    min_gap: float = 0.0
+    """"safe": smallest along-track gap behind the leader g_min, m (>= 0); e.g. for headway 0."""
+    slot_clearance: float = 2.5
+    """"safe": distance a slot keeps from the predicted positions of the vessels this follower
+    yields to, m (>= 0; 0 = no sliding)."""
+    max_slide: float = 40.0
+    """"safe": farthest a slot slides back along the track, m (> 0)."""
+    slide_step: float = 0.25
+    """"safe": resolution of the slide, m (> 0)."""
 
     def __post_init__(self) -> None:
         coerce_float(self, "headway", 0.0, 600.0)
@@ -84,6 +134,12 @@ class FollowerSettings:
         coerce_float(self, "max_prediction_age", 0.0, None, lo_open=True)
         coerce_float(self, "max_extrapolation", 0.0, 600.0)
         coerce_float(self, "history_length", self.headway + 1.0, None)
+        check_choice(self, "spacing", ("time", "safe"))
+        coerce_float(self, "min_speed", 0.0, 10.0, lo_open=True)
+        coerce_float(self, "min_gap", 0.0, 100.0)
+        coerce_float(self, "slot_clearance", 0.0, 100.0)
+        coerce_float(self, "max_slide", 0.0, 1000.0, lo_open=True)
+        coerce_float(self, "slide_step", 0.0, 10.0, lo_open=True)
 
 
 def _toward(cur: float, target: float, max_step: np.ndarray | float) -> np.ndarray:
@@ -94,9 +150,14 @@ def _toward(cur: float, target: float, max_step: np.ndarray | float) -> np.ndarr
 class FollowerPlanner:
     """Global reference of a follower from the leader's shared history and predictions."""
 
-    def __init__(self, leader_id: str, settings: FollowerSettings | None = None) -> None:
+    def __init__(self, leader_id: str, settings: FollowerSettings | None = None,
+                 fleets: dict | None = None, vessel_id: str | None = None) -> None:
         self.leader_id = leader_id
         self.settings = settings or FollowerSettings()
+        self.fleets = dict(fleets or {})
+        """vessel -> the leader of its fleet (a leader maps to itself), for the yield rules of
+        ``spacing = "safe"``; vessels not in it are yielded to."""
+        self.vessel_id = vessel_id
         self.reset()
 
     def reset(self) -> None:
@@ -111,6 +172,7 @@ class FollowerPlanner:
         self.headway_target = st.headway
         self.offset_target = st.offset
         self._t_last: float | None = None
+        self._others: dict = {}
         self.status = "no_leader"
 
     # --- inputs ---------------------------------------------------------------------------
@@ -126,7 +188,15 @@ class FollowerPlanner:
             self.offset_target = float(offset)
 
     def update(self, messages) -> None:
-        """Store the leader's pose (at its stamp) and predictions from received messages."""
+        """Store the leader's pose (at its stamp) and predictions from received messages (and,
+        for ``spacing = "safe"``, the newest message of every other vessel)."""
+        if self.settings.spacing == "safe":
+            for m in messages:
+                if m.vessel_id in (self.leader_id, self.vessel_id):
+                    continue
+                old = self._others.get(m.vessel_id)
+                if old is None or m.stamp >= old.stamp:
+                    self._others[m.vessel_id] = m
         for m in sorted((m for m in messages if m.vessel_id == self.leader_id), key=lambda m: m.stamp):
             pose = np.asarray(m.pose, dtype=float).copy()
             if pose.shape != (3,) or not np.all(np.isfinite(pose)):
@@ -216,7 +286,153 @@ class FollowerPlanner:
         tau = t + i * ts - h
         self.status = "ok" if tau[0] >= self._stamps[0] - 1e-9 else "short_history"
         lp = self.leader_pose(tau, t)
+        if st.spacing == "safe":
+            lp = self._safe_slots(t, eta, ts, i, tau, h, y, lp)
         c, s = np.cos(lp[:, 2]), np.sin(lp[:, 2])
         ref = np.column_stack([lp[:, 0] - s * y, lp[:, 1] + c * y, lp[:, 2]])
         ref[:, 2] = unwrap_near(ref[:, 2], 0.0)
         return ref
+
+    # --- the extension (spacing = "safe", module docstring) -------------------------------
+    def _track(self, t: float, t_end: float, ts: float):
+        """Knots of the leader's track: times T, poses X (heading continuous), signed arc sig."""
+        S = np.fromiter(self._stamps, float, len(self._stamps))
+        P = np.array(self._poses)
+        n_f = int(math.floor((t_end - t) / ts + 1e-9)) + 1
+        tf = t + ts * np.arange(n_f)
+        tf = tf[tf > S[-1] + 1e-9]
+        if len(tf):
+            T = np.concatenate([S, tf])
+            X = np.vstack([P, self.leader_pose(tf, t)])
+        else:
+            T, X = S, P
+        dp = np.diff(X[:, :2], axis=0)
+        L = np.hypot(dp[:, 0], dp[:, 1])
+        pm = 0.5 * (X[:-1, 2] + X[1:, 2])
+        fwd = dp[:, 0] * np.cos(pm) + dp[:, 1] * np.sin(pm)
+        sig = np.concatenate([[0.0], np.cumsum(np.where(fwd < 0.0, -L, L))])
+        return T, X, sig
+
+    @staticmethod
+    def _track_points(X, sig, k_now: int, s_q) -> np.ndarray:
+        """Poses [x, y, psi] of the track at arcs s_q: from the most recent segment (ending at
+        or before knot k_now) containing each; behind the smallest arc reached, straight back
+        along the heading of the knot where it is reached."""
+        s_q = np.atleast_1d(np.asarray(s_q, dtype=float))
+        out = np.empty((len(s_q), 3))
+        if k_now >= 1:
+            a, b = sig[:k_now], sig[1:k_now + 1]
+            lo, hi = np.minimum(a, b), np.maximum(a, b)
+            inside = (s_q[:, None] >= lo[None, :] - 1e-12) & (s_q[:, None] <= hi[None, :] + 1e-12)
+            has = inside.any(axis=1)
+            seg = k_now - 1 - np.argmax(inside[:, ::-1], axis=1)
+        else:
+            has = np.zeros(len(s_q), dtype=bool)
+            seg = np.zeros(len(s_q), dtype=int)
+        if has.any():
+            j = seg[has]
+            den = sig[j + 1] - sig[j]
+            safe = np.abs(den) > 1e-12
+            f = np.where(safe, (s_q[has] - sig[j]) / np.where(safe, den, 1.0), 1.0)
+            out[has] = X[j] + f[:, None] * (X[j + 1] - X[j])
+        if (~has).any():
+            kmin = int(np.argmin(sig[:k_now + 1]))
+            khi = int(np.argmax(sig[:k_now + 1]))
+            for q in np.nonzero(~has)[0]:
+                if s_q[q] > sig[khi]:          # ahead of the whole track: its farthest point
+                    out[q] = X[khi]
+                    continue
+                back = sig[kmin] - s_q[q]
+                psi0 = X[kmin, 2]
+                out[q] = [X[kmin, 0] - back * math.cos(psi0), X[kmin, 1] - back * math.sin(psi0), psi0]
+        return out
+
+    @staticmethod
+    def _progress(X, sig, k_now: int, p) -> float:
+        """Arc of the point of the track (up to knot k_now) nearest to position p; the track
+        continues straight back behind its first knot (negative arcs), as in the slots."""
+        p = np.asarray(p, dtype=float)[:2]
+        psi0 = X[0, 2]
+        back = -((p[0] - X[0, 0]) * math.cos(psi0) + (p[1] - X[0, 1]) * math.sin(psi0))
+        if back > 0:   # behind the first knot: on the straight continuation if it is nearer
+            foot = X[0, :2] - back * np.array([math.cos(psi0), math.sin(psi0)])
+            d_back = float(np.hypot(*(foot - p)))
+        else:
+            d_back = math.inf
+        A, B = X[:k_now, :2], X[1:k_now + 1, :2]
+        if len(A) == 0:
+            return float(sig[0] - back) if back > 0 else float(sig[0])
+        d = B - A
+        L2 = np.einsum("ij,ij->i", d, d)
+        f = np.clip(np.einsum("ij,ij->i", p - A, d) / np.where(L2 > 0, L2, 1.0), 0.0, 1.0)
+        foot = A + f[:, None] * d
+        dist = np.hypot(foot[:, 0] - p[0], foot[:, 1] - p[1])
+        j = int(np.argmin(dist))
+        if d_back < dist[j] - 1e-9:
+            return float(sig[0] - back)
+        return float(sig[j] + f[j] * (sig[j + 1] - sig[j]))
+
+    def yields_to(self, other: str, s_other: float, s_self: float) -> bool:
+        """The yield rule of ``spacing = "safe"`` (module docstring): True when this follower
+        keeps its slot clear of vessel ``other`` (s_*: their arcs on the leader's track)."""
+        mine = self.leader_id
+        if other == mine:
+            return True
+        fleet = self.fleets.get(other)
+        if fleet is None:
+            return True                       # no fleet information: yield
+        if fleet == mine:                     # same fleet: the one ahead on the track goes first
+            if abs(s_other - s_self) > 1e-6:
+                return s_other > s_self
+            return other < (self.vessel_id or "")
+        return fleet < mine                   # another fleet: fleet priority by leader name
+
+    def _safe_slots(self, t, eta, ts, i, tau, h, y, lp):
+        """Leader poses of eq. (16') at the rows (module docstring), in place of those of (16)."""
+        st = self.settings
+        H = len(i) - 1
+        T, X, sig = self._track(t, t + H * ts, ts)
+        t_rows = t + i * ts
+        s_now = np.interp(t_rows, T, sig)
+        s_tau = np.interp(tau, T, sig)
+        g = np.maximum(np.asarray(h, dtype=float) * st.min_speed, st.min_gap) * np.ones(len(i))
+        gap_t = s_now - s_tau
+        dist_mode = gap_t < g - 1e-9
+        gap = np.where(dist_mode, g, gap_t)
+        out = lp.copy()
+        k_rows = np.minimum(np.searchsorted(T, t_rows - 1e-9), len(T) - 1)
+        for r in np.nonzero(dist_mode)[0]:
+            out[r] = self._track_points(X, sig, int(k_rows[r]), [s_now[r] - gap[r]])[0]
+        status = "distance_headway" if dist_mode.any() else None
+        if st.slot_clearance > 0 and self._others:
+            k0 = int(k_rows[0])
+            s_self = self._progress(X, sig, k0, eta) if eta is not None else float(s_now[0] - gap[0])
+            obs = []
+            for vid, m in sorted(self._others.items()):
+                pred = resample_prediction(m, t, H, ts, t - m.stamp <= st.max_prediction_age + 1e-9)
+                if np.all(np.isfinite(pred)) and self.yields_to(vid, self._progress(X, sig, k0, pred[0]), s_self):
+                    obs.append(pred)
+            # the leader itself: its predicted positions on this grid
+            lead_now = self.leader_pose(t_rows, t)[:, :2]
+            obs.append(lead_now)
+            O = np.stack(obs, axis=1)                         # (H+1, n, 2)
+            n_step = max(int(math.floor(st.max_slide / st.slide_step + 1e-9)), 1)
+            for r in range(len(i)):
+                c, s_ = math.cos(out[r, 2]), math.sin(out[r, 2])
+                pt = np.array([out[r, 0] - s_ * y[r], out[r, 1] + c * y[r]])
+                if np.min(np.hypot(O[r, :, 0] - pt[0], O[r, :, 1] - pt[1])) >= st.slot_clearance:
+                    continue
+                cand_s = s_now[r] - gap[r] - st.slide_step * np.arange(1, n_step + 1)
+                cand = self._track_points(X, sig, int(k_rows[r]), cand_s)
+                cc, ss = np.cos(cand[:, 2]), np.sin(cand[:, 2])
+                pts = np.column_stack([cand[:, 0] - ss * y[r], cand[:, 1] + cc * y[r]])
+                d = np.min(np.linalg.norm(pts[:, None, :] - O[r][None, :, :], axis=2), axis=1)
+                ok = np.nonzero(d >= st.slot_clearance)[0]
+                out[r] = cand[ok[0]] if len(ok) else cand[-1]
+                if not len(ok):
+                    status = "slot_blocked"
+                elif status != "slot_blocked":
+                    status = "slot_slid"
+        if status is not None and self.status == "ok":
+            self.status = status
+        return out

@@ -63,11 +63,14 @@ Formulation (all polygons use unit normals n_m = [cos th_m, sin th_m], th_m = 2 
   reaches; reaching it (status "wallclock limit ...", counted in the module's
   ``wallclock_hits``) returns the valid warm-start plan or the fallback and makes the result
   machine dependent. A fresh HiGHS instance is made per solve (0.05 ms).
-* Recovery chain when the MILP has no solution: (1) re-solve "relaxed" (keep at least the
-  current clearance, no growth; corridor ``recover_deviation``; fallback name "relaxed",
-  not a failure); (2) the ``fallback`` setting below; (3) after more than
-  ``escalate_after`` consecutive failures, a plan that makes progress: the relaxed MILP with
-  the other vessels only ("vessels_only"), else the clipped global reference.
+* Recovery chain when the MILP has no solution, ``fallback = "brake"`` (default): every exit
+  keeps the vessels apart, each with a stated guarantee (below, "Fallback guarantees").
+  The legacy chain (``fallback`` "previous_slow", "hold" or "global_clipped", the planner
+  as it was before): (1) re-solve "relaxed" (keep at least the current clearance, no
+  growth; corridor ``recover_deviation``; fallback name "relaxed", not a failure); (2) the
+  ``fallback`` setting below; (3) after more than ``escalate_after`` consecutive failures, a
+  plan that makes progress: the relaxed MILP with the other vessels only ("vessels_only",
+  static points ignored), else the clipped global reference (everything ignored).
 * Heading (12): psi_d(k+i) = atan2(dy, dx) of consecutive planned positions, i >= 1;
   when the step is shorter than ``heading_min_step`` the previous heading is held (seeded
   by the global reference heading psi~(k)); psi_d(k) = psi_d(k+1); the sequence is unwrapped.
@@ -79,6 +82,35 @@ when there is no previous plan or when that plan comes closer than d_safe to a p
 or a vessel prediction), "hold" (stay at the measured position) or "global_clipped"
 (the global reference rolled out under the speed limit, ignoring obstacles). The Diagnostics
 report status, fallback name and failed = True.
+
+Fallback guarantees (``fallback = "brake"``). Notation: D = d_safe_vessel for another
+vessel's shared prediction, d_safe_obstacle + radius for a static point; d_now = the
+distance of that pair at the measured position; "pair" = (step i >= 1, vessel prediction at
+step i or static point). Every exit is checked against every pair in Euclidean distance in
+numpy after it is made (``LocalPlanner.last_check``), and ``Diagnostics.status`` says which
+exit ran, why the ones before it did not, and the smallest clearance the plan keeps.
+
+=============  ==============================================================================
+exit           guarantee at every planned step, to every pair
+=============  ==============================================================================
+MILP           distance >= min(D + margin, d_now - 0.02 + i v_recover ts)  (fallback None)
+"warm_start"   the same (a warm-start candidate meeting every constraint, when the solver
+               stops without an incumbent)
+"relaxed"      distance >= min(D + margin, d_now - 0.02): never closer than now
+"wide"         as "relaxed", corridor ``wide_deviation``; taken instead of "relaxed" after more
+               than ``escalate_after`` consecutive failures, so a vessel boxed in by its
+               corridor moves on (it replaces "vessels_only", which ignored static points)
+"brake"        distance >= min(D, d_now - 0.02): the best of the braking plans (decelerate
+               at ``brake_decel`` to rest along the current velocity, along the previous plan,
+               or stand still), each stopping inside the horizon; a vessel at rest is what
+               the others' planners see in its shared prediction, so they give way to it
+               (priority: a vessel that brakes or holds has right of way)
+"evade"        none can be promised when every braking plan would come closer than
+               min(D, d_now - 0.02) (another vessel's *prediction* runs into it): the plan,
+               among the braking plans and moves away in ``evade_directions`` directions at
+               ``evade_speed``, with the smallest worst intrusion max(min(D, d_now - 0.02) -
+               distance); it is never worse than braking, and the status gives the clearance
+=============  ==============================================================================
 
 ``points_from_polyline`` / ``points_from_polygon`` turn canal walls and large objects into
 point masses at a spacing (default 1.0 m). With spacing s and safety distance d the
@@ -216,10 +248,20 @@ class LocalPlannerSettings:
     heading references jumping by pi, and the followers spun at the 1 rad/s bound for ~20 s
     (one full extra turn); with pi/2 the samples at |r| > 0.9 rad/s fell from 95 to 38 of 600
     and the NMPC's iterations p99 from 51 to 14 (ipopt)."""
-    fallback: str = "previous_slow"
-    """Without a feasible plan: "previous_slow", "hold" or "global_clipped"."""
+    fallback: str = "brake"
+    """Without a feasible plan: "brake" (the safe chain, "Fallback guarantees" in the module
+    docstring), or the legacy chain with "previous_slow", "hold" or "global_clipped"."""
     fallback_speed_factor: float = 0.5
     """"previous_slow": scale of the previous plan's steps, in [0, 1]."""
+    brake_decel: float = 0.5
+    """"brake": deceleration of the braking plans, m/s^2 (> 0); the 1:4 Roboat brakes at up
+    to ~3 m/s^2 (2 x 20 N on 13 kg), so the controllers can follow it."""
+    evade_speed: float = 0.5
+    """"evade": speed of the moves away, m/s (> 0, <= v_max)."""
+    evade_directions: int = 8
+    """"evade": number of directions tried, in [4, 64]."""
+    wide_deviation: float = 20.0
+    """"wide": corridor half-width (m, > 0) of the MILP re-solve after repeated failures."""
     threads: int = 1
     """HiGHS threads, in [1, 64]."""
     terminal_weight: float = 1.0
@@ -271,7 +313,11 @@ class LocalPlannerSettings:
             raise ValueError(f"LocalPlannerSettings.warm_start = {self.warm_start!r}: must be true or false")
         coerce_float(self, "heading_min_step", 0.0)
         coerce_float(self, "heading_max_turn", 0.0, math.pi, lo_open=True)
-        check_choice(self, "fallback", ("previous_slow", "hold", "global_clipped"))
+        check_choice(self, "fallback", ("brake", "previous_slow", "hold", "global_clipped"))
+        coerce_float(self, "brake_decel", 0.0, None, lo_open=True)
+        coerce_float(self, "evade_speed", 0.0, self.v_max, lo_open=True)
+        coerce_int(self, "evade_directions", 4, 64)
+        coerce_float(self, "wide_deviation", 0.0, None, lo_open=True)
         coerce_float(self, "fallback_speed_factor", 0.0, 1.0)
         coerce_int(self, "threads", 1, 64)
         coerce_float(self, "terminal_weight", 0.0)
@@ -435,7 +481,8 @@ class LocalPlanner:
         return self._h
 
     # --- public ---------------------------------------------------------------------------
-    def plan(self, p0, global_ref: np.ndarray, ts: float, others=(), static_points=None) -> LocalPlan:
+    def plan(self, p0, global_ref: np.ndarray, ts: float, others=(), static_points=None,
+             v0=None) -> LocalPlan:
         """Plan p(k..k+Np).
 
         p0: measured position (2,) (or a pose; only x, y are used).
@@ -443,9 +490,12 @@ class LocalPlanner:
         others: other vessels' predicted positions on this planner's time grid, each
             (Np+1, 2) (row i at t + i ts; shorter arrays hold their last row).
         static_points: (P, 2) point masses (obstacles, walls).
+        v0: the vessel's velocity [dx/dt, dy/dt] (NED, m/s), used by the braking fallback
+            (None: taken from the previous plan's first step).
         """
         t0 = time.perf_counter()
         self.last_timing = {}
+        self.last_check = None
         st = self.settings
         ref = np.asarray(global_ref, dtype=float)
         N = len(ref) - 1
@@ -462,6 +512,9 @@ class LocalPlanner:
             pos, diag, nb, npairs = self._solve(p0, ref[:, :2], ts, others, static_points)
         except Exception as exc:  # never raise to the caller
             pos, diag, nb, npairs = None, Diagnostics(status=f"error: {exc!r}", failed=True), 0, 0
+        if st.fallback == "brake":
+            return self._plan_safe(p0, ref, ts, others, static_points, v0, t0, psi_seed, finite,
+                                   pos, diag, nb, npairs)
         if pos is None and finite and not diag.status.startswith("wallclock"):
             # recovery 1: keep at least the current clearance, wider corridor (no growth)
             try:
@@ -499,6 +552,151 @@ class LocalPlanner:
         key = diag.fallback or diag.status
         self.counters[key] = self.counters.get(key, 0) + 1
         return self._finish(pos, psi_seed, diag, t0, nb, npairs)
+
+    # --- the safe chain (fallback = "brake"; module docstring, "Fallback guarantees") ----------
+    def _plan_safe(self, p0, ref, ts, others, static_points, v0, t0, psi_seed, finite, pos, diag, nb, npairs):
+        st = self.settings
+        N = len(ref) - 1
+        why = []
+        if pos is None:
+            why.append(f"MILP {diag.status}")
+            modes = ["relaxed"] + (["wide"] if self._streak >= st.escalate_after else [])
+            if finite and not diag.status.startswith("wallclock"):
+                for mode in modes:
+                    try:
+                        pos2, diag2, nb2, np2 = self._solve(p0, ref[:, :2], ts, others, static_points, mode=mode)
+                    except Exception as exc:  # pragma: no cover
+                        pos2, diag2 = None, Diagnostics(status=f"error: {exc!r}", failed=True)
+                    if pos2 is not None:
+                        pos, nb, npairs = pos2, nb2, np2
+                        diag = Diagnostics(status=f"{mode} ({'; '.join(why)})", iterations=diag2.iterations,
+                                           fallback=mode)
+                        break
+                    why.append(f"{mode} {diag2.status}")
+        if pos is None:
+            self._streak += 1
+            if not finite:
+                ref = np.tile(np.r_[p0 if np.all(np.isfinite(p0)) else np.zeros(2),
+                                    psi_seed if math.isfinite(psi_seed) else 0.0], (N + 1, 1))
+                psi_seed = float(ref[0, 2])
+                if not np.all(np.isfinite(p0)):
+                    p0 = np.zeros(2)
+            pos, name, check = self._brake(p0, ts, N, others, static_points, v0)
+            diag = Diagnostics(status=f"{name}: {check['summary']} ({'; '.join(why)})", failed=True, fallback=name)
+            self.last_check = check
+        else:
+            self._streak = 0
+            self.last_check = self.check_plan(pos, p0, others, static_points, margin=st.margin, ts=ts,
+                                              grow=diag.fallback in (None, "warm_start"))
+        key = diag.fallback or diag.status
+        self.counters[key] = self.counters.get(key, 0) + 1
+        return self._finish(pos, psi_seed, diag, t0, nb, npairs)
+
+    def _pairs_exact(self, p0, N, others, static_points):
+        """(required distance (m, P+V), d_now, point per step (N, P+V, 2)) of every pair."""
+        st = self.settings
+        parts_q, parts_D, parts_now = [], [], []
+        if static_points is not None and len(static_points):
+            P, rad = _split_points(static_points)
+            parts_q.append(np.broadcast_to(P[None], (N, len(P), 2)))
+            parts_D.append(st.d_safe_obstacle + rad)
+            parts_now.append(np.linalg.norm(P - p0, axis=1))
+        for o in others:
+            o = np.asarray(o, dtype=float).reshape(-1, 2)
+            if len(o) == 0 or not np.all(np.isfinite(o)):
+                continue
+            idx = np.minimum(np.arange(1, N + 1), len(o) - 1)
+            parts_q.append(o[idx][:, None, :])
+            parts_D.append(np.array([st.d_safe_vessel]))
+            parts_now.append(np.array([float(np.linalg.norm(o[0] - p0))]))
+        if not parts_q:
+            return np.zeros(0), np.zeros(0), np.zeros((N, 0, 2)), 0
+        n_static = len(parts_D[0]) if (static_points is not None and len(static_points)) else 0
+        return (np.concatenate(parts_D), np.concatenate(parts_now), np.concatenate(parts_q, axis=1), n_static)
+
+    def check_plan(self, pos, p0, others, static_points, margin: float = 0.0, ts: float = 0.5,
+                   grow: bool = False) -> dict:
+        """Exact (Euclidean) check of a plan against every pair: the smallest distance to a
+        vessel prediction and to a static point (minus its radius) over steps 1..N, and the
+        worst intrusion into the stated guarantee min(D + margin, d_now - 0.02 [+ i v_recover
+        ts when ``grow``]) (<= 1e-6: kept)."""
+        pos = np.asarray(pos, dtype=float)
+        N = len(pos) - 1
+        D, now, Q, n_static = self._pairs_exact(np.asarray(p0, dtype=float)[:2], N, others, static_points)
+        out = {"min_vessel": math.inf, "min_static": math.inf, "intrusion": -math.inf, "kept": True}
+        if D.size == 0 or N < 1:
+            out["summary"] = "no pairs"
+            return out
+        dist = np.linalg.norm(pos[1:, None, :] - Q, axis=2)                 # (N, pairs)
+        base = np.maximum(now - 0.02, 0.05)[None, :]     # as the MILP's recovery rows
+        if grow:
+            base = base + self.settings.v_recover * ts * np.arange(1, N + 1)[:, None]
+        req = np.minimum((D + margin)[None, :], base) * np.ones((N, 1))
+        if n_static:
+            _, rad = _split_points(static_points)
+            out["min_static"] = float(np.min(dist[:, :n_static] - rad[None, :]))
+        if dist.shape[1] > n_static:
+            out["min_vessel"] = float(np.min(dist[:, n_static:]))
+        out["intrusion"] = float(np.max(req - dist))
+        out["kept"] = out["intrusion"] <= 1e-6
+        out["summary"] = (f"min distance {out['min_vessel']:.2f} m to vessels, {out['min_static']:.2f} m to "
+                          f"static points, guarantee {'kept' if out['kept'] else 'NOT kept'}")
+        return out
+
+    def _ramp(self, p0, v_from, v_to, ts, N) -> np.ndarray:
+        """Positions at t = i ts when the velocity changes at brake_decel from v_from to v_to
+        (straight-line in velocity space), then stays."""
+        a = self.settings.brake_decel
+        t = ts * np.arange(N + 1)
+        dv = np.asarray(v_to, float) - np.asarray(v_from, float)
+        n = float(np.hypot(dv[0], dv[1]))
+        T = n / a if n > 1e-12 else 0.0
+        tc = np.minimum(t, T)
+        acc = dv / T if T > 0 else np.zeros(2)
+        pos = p0 + np.outer(tc, v_from) + 0.5 * np.outer(tc * tc, acc) + np.outer(t - tc, v_to)
+        return pos
+
+    def _brake(self, p0, ts, N, others, static_points, v0):
+        """The braking exit (module docstring): (positions, "brake" or "evade", check)."""
+        st = self.settings
+        if v0 is None or not np.all(np.isfinite(np.asarray(v0, dtype=float))):
+            prev = self._prev
+            v0 = (prev[1] - prev[0]) / ts if prev is not None and len(prev) >= 2 else np.zeros(2)
+        v0 = np.asarray(v0, dtype=float)[:2]
+        sp = float(np.hypot(*v0))
+        if sp > st.v_max:
+            v0 = v0 * (st.v_max / sp)
+            sp = st.v_max
+        t = ts * np.arange(N + 1)
+        cands = []
+        if self._prev is not None and len(self._prev) >= 3:
+            # along the previous plan (from its row 1, re-anchored at p0), braking from |v0|
+            path = np.vstack([p0, p0 + (self._prev[2:] - self._prev[1])])
+            seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
+            cum = np.concatenate([[0.0], np.cumsum(seg)])
+            Tb = sp / st.brake_decel
+            tc = np.minimum(t, Tb)
+            s_t = np.minimum(sp * tc - 0.5 * st.brake_decel * tc * tc, cum[-1])
+            if cum[-1] > 1e-9:
+                cands.append(np.column_stack([np.interp(s_t, cum, path[:, 0]), np.interp(s_t, cum, path[:, 1])]))
+        cands.append(self._ramp(p0, v0, np.zeros(2), ts, N))
+        cands.append(np.tile(p0, (N + 1, 1)))
+        checks = [self.check_plan(c, p0, others, static_points) for c in cands]
+        best = int(np.argmin([c["intrusion"] for c in checks]))
+        if checks[best]["kept"]:
+            # among the braking plans that keep the guarantee, the first (previous path, then
+            # current velocity, then standing still)
+            best = next(k for k, c in enumerate(checks) if c["kept"])
+            return cands[best], "brake", checks[best]
+        K = st.evade_directions
+        th = 2 * np.pi * np.arange(K) / K
+        for d in np.column_stack([np.cos(th), np.sin(th)]):
+            c = self._ramp(p0, v0, st.evade_speed * d, ts, N)
+            cands.append(c)
+            checks.append(self.check_plan(c, p0, others, static_points))
+        best = int(np.argmin([c["intrusion"] for c in checks]))
+        return cands[best], ("brake" if checks[best]["kept"] else "evade"), checks[best]
+
 
     # --- internals ------------------------------------------------------------------------------
     def _finish(self, pos, psi_seed, diag, t0, nb, npairs) -> LocalPlan:
@@ -557,6 +755,8 @@ class LocalPlanner:
         R = st.v_max * ts * np.arange(N + 1)
         gap = np.max(np.abs(ref - p0), axis=1) - R
         wide = st.max_deviation if mode == "normal" else max(st.max_deviation, st.recover_deviation)
+        if mode == "wide":
+            wide = max(wide, st.wide_deviation)
         dev = wide + np.maximum(gap, 0.0)
         lo = np.maximum(p0 - R[:, None], ref - dev[:, None])
         hi = np.minimum(p0 + R[:, None], ref + dev[:, None])

@@ -128,6 +128,10 @@ class VesselSpec(_Strict):
     controller: ControllerSpec = Field(description="Low-level controller")
     local_planner: bool = Field(True, description="MILP local planner on for this vessel")
     formation: Optional[FormationSpec] = Field(None, description="Followers: headway and offset to the leader")
+    route: Optional[RouteSpec] = Field(None, description="Leaders: this leader's own route (several fleets); "
+                                                         "default: the scenario's 'route'")
+    leader: Optional[str] = Field(None, description="Followers: the leader this vessel follows (its fleet); "
+                                                    "required when the scenario has several leaders")
     plant_params: dict[str, float] = Field(default_factory=dict,
                                            description="Plant parameter overrides (model mismatch), SI units")
     design_params: dict[str, float] = Field(default_factory=dict,
@@ -235,8 +239,10 @@ class Scenario(_Strict):
     name: str = Field(description="Scenario name")
     description: str = Field("", description="What the scenario tests")
     map: MapSpec = Field(description="Canal map and extra obstacles")
-    route: RouteSpec = Field(description="Leader's route")
-    vessels: list[VesselSpec] = Field(min_length=1, description="Vessels; exactly one leader")
+    route: Optional[RouteSpec] = Field(None, description="Leader's route: the route of every leader without "
+                                                         "its own vessels[i].route")
+    vessels: list[VesselSpec] = Field(min_length=1, description="Vessels: one or more leaders (one per fleet), "
+                                                                "each with a route, and their followers")
     guidance: GuidanceSpec = Field(default_factory=GuidanceSpec, description="Guidance settings")
     timing: TimingSpec = Field(description="Timing")
     plant: PlantSpec = Field(default_factory=PlantSpec, description="Plant fidelity")
@@ -245,17 +251,56 @@ class Scenario(_Strict):
 
     @model_validator(mode="after")
     def _roles(self):
-        leaders = [v.name for v in self.vessels if v.role == "leader"]
-        if len(leaders) != 1:
-            raise ValueError(f"exactly one vessel must have role 'leader', found {leaders}")
         names = [v.name for v in self.vessels]
         if len(set(names)) != len(names):
             raise ValueError(f"vessel names must be unique: {names}")
+        leaders = [v.name for v in self.vessels if v.role == "leader"]
+        if not leaders:
+            raise ValueError("at least one vessel must have role 'leader'")
+        for i, v in enumerate(self.vessels):
+            if v.role == "leader":
+                if v.leader is not None:
+                    raise ValueError(f"vessels.{i}.leader: a leader follows no one (give it no 'leader')")
+                if v.route is None and self.route is None:
+                    raise ValueError(f"vessels.{i}.route: leader '{v.name}' has no route (give the scenario a "
+                                     "'route' or the leader its own)")
+            else:
+                if v.route is not None:
+                    raise ValueError(f"vessels.{i}.route: only leaders have a route; follower '{v.name}' "
+                                     "follows its leader")
+                if v.leader is None and len(leaders) > 1:
+                    raise ValueError(f"vessels.{i}.leader: the scenario has several leaders {leaders}; name the "
+                                     f"one follower '{v.name}' follows")
+                if v.leader is not None and v.leader not in leaders:
+                    raise ValueError(f"vessels.{i}.leader: '{v.leader}' is not a leader; leaders: {leaders}")
         return self
 
     @property
     def leader(self) -> VesselSpec:
+        """The (first) leader."""
         return next(v for v in self.vessels if v.role == "leader")
+
+    @property
+    def leaders(self) -> list[VesselSpec]:
+        return [v for v in self.vessels if v.role == "leader"]
+
+    def route_of(self, v: VesselSpec) -> RouteSpec:
+        """A leader's route: its own, else the scenario's."""
+        return v.route if v.route is not None else self.route
+
+    def leader_of(self, v: VesselSpec) -> str:
+        """The name of the leader of a vessel's fleet (a leader's is its own)."""
+        if v.role == "leader":
+            return v.name
+        return v.leader if v.leader is not None else self.leader.name
+
+    def fleets(self) -> dict[str, str]:
+        """vessel -> the leader of its fleet."""
+        return {v.name: self.leader_of(v) for v in self.vessels}
+
+    def routes(self) -> dict[str, RouteSpec]:
+        """leader -> its route."""
+        return {v.name: self.route_of(v) for v in self.leaders}
 
 
 # --------------------------------------------------------------------------------------
@@ -525,10 +570,14 @@ def check_semantics(sc: Scenario, source: str) -> None:
         if cmap.clearance((v.initial.x, v.initial.y)) < 0.5:
             raise ScenarioError(f"{source}: vessels.{i}.initial: position ({v.initial.x}, {v.initial.y}) "
                                 "is inside or within 0.5 m of a wall or obstacle")
-    for i, wp in enumerate(sc.route.waypoints):
-        if cmap.clearance(wp) < 0.5:
-            raise ScenarioError(f"{source}: route.waypoints.{i}: waypoint {list(wp)} is inside or within "
-                                "0.5 m of a wall or obstacle")
+    for j, v in enumerate(sc.vessels):
+        if v.role != "leader":
+            continue
+        where = f"vessels.{j}.route" if v.route is not None else "route"
+        for i, wp in enumerate(sc.route_of(v).waypoints):
+            if cmap.clearance(wp) < 0.5:
+                raise ScenarioError(f"{source}: {where}.waypoints.{i}: waypoint {list(wp)} is inside or within "
+                                    "0.5 m of a wall or obstacle")
     try:
         import numpy as np
         from testbed.world.environment import build_environment

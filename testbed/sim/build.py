@@ -34,17 +34,19 @@ def build_agents(sc: Scenario, design: dict[str, FossenParams], cmap, navigation
     lp_settings = {"d_safe_vessel": sc.guidance.d_safe, "d_safe_obstacle": sc.guidance.d_safe,
                    **sc.guidance.local_planner}
     agents = {}
-    leader = sc.leader.name
+    fleets = sc.fleets()
     navigation = navigation or {}
     controllers = controllers or {}
     for v in sc.vessels:
         kw = {}
         if v.role == "leader":
-            kw["route"] = {"waypoints": np.asarray(sc.route.waypoints, dtype=float),
-                           "speed": sc.route.speed, "closed": sc.route.closed}
+            route = sc.route_of(v)
+            kw["route"] = {"waypoints": np.asarray(route.waypoints, dtype=float),
+                           "speed": route.speed, "closed": route.closed}
             kw["leader_settings"] = sc.guidance.leader or None
         else:
-            kw["leader_id"] = leader
+            kw["leader_id"] = fleets[v.name]
+            kw["fleets"] = fleets
             kw["follower_settings"] = {**sc.guidance.follower, "headway": v.formation.headway,
                                        "offset": v.formation.offset}
         if v.name in navigation:

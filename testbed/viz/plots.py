@@ -18,16 +18,28 @@ def _plt():
 
 
 def draw_map(ax, cmap, route=None):
+    """Walls, obstacles and the route (a RouteSpec, or a list of them: one per leader)."""
     for w in cmap.walls:
         ax.plot(w.points[:, 1], w.points[:, 0], color="0.35", lw=3, solid_capstyle="butt")
     for ob in cmap.obstacles:
         o = ob.outline()
         ax.fill(o[:, 1], o[:, 0], color="#c0392b", alpha=0.7, lw=0)
-    if route is not None:
-        wp = np.asarray(route.waypoints)
-        if route.closed:
+    routes = [] if route is None else (list(route) if isinstance(route, (list, tuple)) else [route])
+    for k, r in enumerate(routes):
+        wp = np.asarray(r.waypoints)
+        if r.closed:
             wp = np.vstack([wp, wp[:1]])
-        ax.plot(wp[:, 1], wp[:, 0], "k:", lw=1, label="route")
+        ax.plot(wp[:, 1], wp[:, 0], "k:", lw=1, label="route" if k == 0 else None)
+
+
+def _routes(sc) -> list:
+    """The distinct routes of a scenario's leaders."""
+    out = []
+    for v in sc.leaders:
+        r = sc.route_of(v)
+        if r not in out:
+            out.append(r)
+    return out
 
 
 def run_plots(sc, cmap, traces: dict, out_dir: Path) -> list[Path]:
@@ -36,7 +48,8 @@ def run_plots(sc, cmap, traces: dict, out_dir: Path) -> list[Path]:
     names = list(traces)
     # Fig. 3a: map and tracks (east right, north up)
     fig, ax = plt.subplots(figsize=(8, 6))
-    draw_map(ax, cmap, sc.route)
+    routes = _routes(sc)
+    draw_map(ax, cmap, routes)
     for i, n in enumerate(names):
         eta = traces[n]["eta"]
         ax.plot(eta[:, 1], eta[:, 0], color=f"C{i}", lw=1.5, label=n)
@@ -58,7 +71,8 @@ def run_plots(sc, cmap, traces: dict, out_dir: Path) -> list[Path]:
         ax[0].plot(tr["t"], tr["eta"][:, 0], color=f"C{i}", label=n)
         ax[1].plot(tr["t"], tr["eta"][:, 1], color=f"C{i}")
         ax[2].plot(tr["t"], tr["nu"][:, 0], color=f"C{i}")
-    ax[2].axhline(sc.route.speed, color="k", ls=":", lw=1)
+    for r in routes:
+        ax[2].axhline(r.speed, color="k", ls=":", lw=1)
     ax[0].set_ylabel("x north [m]")
     ax[1].set_ylabel("y east [m]")
     ax[2].set_ylabel("surge u [m/s]")
