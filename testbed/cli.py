@@ -475,6 +475,60 @@ def demo(out: Path = typer.Option(Path("out/demo"), "--out", help="Output folder
         typer.echo(f"wrote {p}")
 
 
+@app.command("campaign")
+def campaign_cmd(out: Path = typer.Option(..., "--out", help="Output folder (variants/, records.sqlite, records.parquet, report.md, summary.json)."),
+                 variants: Optional[int] = typer.Option(None, "--variants", help="Number of sampled variants (default 200)."),
+                 seed: Optional[int] = typer.Option(None, "--seed", help="Seed of the sampling (default 0)."),
+                 vessels: Optional[str] = typer.Option(None, "--vessels", help="Number of vessels MIN-MAX (default 3-10)."),
+                 duration: Optional[str] = typer.Option(None, "--duration", help="Run length MIN-MAX, s (default 60-120)."),
+                 maps: Optional[str] = typer.Option(None, "--maps", help="Comma-separated: canal_bridge,marineterrein (default both)."),
+                 spec: Optional[Path] = typer.Option(None, "--spec", help="Campaign YAML (fields of testbed.studies.campaign.CampaignSpec); options override it."),
+                 set_: Optional[list[str]] = typer.Option(None, "--set", help="dotted.key=value on every variant, e.g. guidance.follower.spacing=time (repeatable)."),
+                 workers: Optional[int] = typer.Option(1, "--workers", help="Worker processes (default 1)."),
+                 scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask: 'local' or tcp://host:port."),
+                 max_runs: Optional[int] = typer.Option(None, "--max-runs", help="Start at most N runs now (the rest on the next call)."),
+                 only: Optional[str] = typer.Option(None, "--only", help="Comma-separated variant names or indices: run only these.")) -> None:
+    """Randomised safety campaign on the sweep engine (resumable, Dask-capable): sampled formation
+    scenarios, a safety table (contacts, min separation vs d_safe, time below d_safe, fallbacks by
+    kind) and the command reproducing each failure."""
+    import logging
+
+    from testbed.studies.campaign import CampaignError, load_spec, run_campaign
+    from testbed.studies.study import StudyError
+
+    def _range(text, name, cast):
+        if text is None:
+            return None
+        lo, sep, hi = text.partition("-")
+        try:
+            return (cast(lo), cast(hi if sep else lo))
+        except ValueError:
+            _fail(f"--{name} {text!r}: expected MIN-MAX")
+
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    try:
+        sp = load_spec(spec, variants=variants, seed=seed, vessels=_range(vessels, "vessels", int),
+                       duration=_range(duration, "duration", float),
+                       maps=[m.strip() for m in maps.split(",") if m.strip()] if maps else None,
+                       overrides=list(set_) if set_ else None)
+        res, summary = run_campaign(sp, out, workers=workers, scheduler=scheduler, progress=True,
+                                    max_runs=max_runs, only=[o.strip() for o in only.split(",")] if only else None)
+    except (CampaignError, StudyError) as exc:
+        _fail(str(exc))
+    except RuntimeError as exc:
+        _fail(str(exc), 1)
+    typer.echo(f"wrote {out / 'report.md'}")
+    share = summary["share_without_vessel_contact"]
+    typer.echo(f"{res.ran} ran, {res.skipped} skipped, {res.remaining} remaining; "
+               f"{summary['runs_without_vessel_contact']}/{summary['runs']} runs without a hull-hull contact"
+               + (f" ({100 * share:.1f} %)" if share is not None else "")
+               + f"; {len(summary['failures'])} failing")
+    for f in summary["failures"]:
+        typer.echo(f"  FAIL {f['name']}: contacts {f['vessel_contacts']}/{f['wall_contacts']}/{f['obstacle_contacts']}, "
+                   f"min separation {f['min_separation']}: {f['command']}")
+    raise typer.Exit(0 if res.complete and not summary["failures"] else 1)
+
+
 def main() -> None:
     try:
         app()

@@ -113,7 +113,9 @@ class FollowerSettings:
     published."""
     min_speed: float = 0.3
     """"safe": leader speed v_s, m/s (> 0), below which the headway t1j becomes the distance
-    t1j v_s along the leader's track (eq. 14')."""
+    t1j v_s along the leader's track (eq. 14'). The scenario builder (testbed/sim/build.py)
+    sets it to the route speed of the follower's leader unless the scenario gives it, so a
+    slowing leader leaves the formation in its cruise geometry."""
     min_gap: float = 0.0
     """"safe": smallest along-track gap behind the leader g_min, m (>= 0); e.g. for headway 0."""
     slot_clearance: float = 2.5

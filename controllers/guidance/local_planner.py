@@ -85,8 +85,9 @@ report status, fallback name and failed = True.
 
 Fallback guarantees (``fallback = "brake"``). Notation: D = d_safe_vessel for another
 vessel's shared prediction, d_safe_obstacle + radius for a static point; d_now = the
-distance of that pair at the measured position; "pair" = (step i >= 1, vessel prediction at
-step i or static point). Every exit is checked against every pair in Euclidean distance in
+distance of that pair at the measured position ("d_now - 0.02" below is max(d_now - 0.02,
+0.05), as in the MILP's recovery rows); "pair" = (step i >= 1, vessel prediction at step i
+or static point). Every exit is checked against every pair in Euclidean distance in
 numpy after it is made (``LocalPlanner.last_check``), and ``Diagnostics.status`` says which
 exit ran, why the ones before it did not, and the smallest clearance the plan keeps.
 
@@ -105,11 +106,15 @@ MILP           distance >= min(D + margin, d_now - 0.02 + i v_recover ts)  (fall
                or stand still), each stopping inside the horizon; a vessel at rest is what
                the others' planners see in its shared prediction, so they give way to it
                (priority: a vessel that brakes or holds has right of way)
-"evade"        none can be promised when every braking plan would come closer than
-               min(D, d_now - 0.02) (another vessel's *prediction* runs into it): the plan,
-               among the braking plans and moves away in ``evade_directions`` directions at
-               ``evade_speed``, with the smallest worst intrusion max(min(D, d_now - 0.02) -
-               distance); it is never worse than braking, and the status gives the clearance
+"evade"        taken when every braking plan would come closer than min(D, d_now - 0.02)
+               (another vessel's *prediction* runs into it): the plan, among the braking plans
+               and moves away in ``evade_directions`` directions at ``evade_speed``, that keeps
+               the bound to every static point (or, if none can, intrudes least) and, among
+               those, has the smallest worst intrusion max(min(D, d_now - 0.02) - distance)
+               into the vessel pairs. When that is <= 0
+               it keeps the "brake" bound; otherwise no plan of the set can, the status says
+               "guarantee NOT kept" with the clearance, and the plan is still never worse than
+               braking (the name stays "brake" if a braking plan is the least bad)
 =============  ==============================================================================
 
 ``points_from_polyline`` / ``points_from_polygon`` turn canal walls and large objects into
@@ -623,7 +628,8 @@ class LocalPlanner:
         pos = np.asarray(pos, dtype=float)
         N = len(pos) - 1
         D, now, Q, n_static = self._pairs_exact(np.asarray(p0, dtype=float)[:2], N, others, static_points)
-        out = {"min_vessel": math.inf, "min_static": math.inf, "intrusion": -math.inf, "kept": True}
+        out = {"min_vessel": math.inf, "min_static": math.inf, "intrusion": -math.inf, "kept": True,
+               "intrusion_static": -math.inf, "intrusion_vessel": -math.inf}
         if D.size == 0 or N < 1:
             out["summary"] = "no pairs"
             return out
@@ -637,7 +643,12 @@ class LocalPlanner:
             out["min_static"] = float(np.min(dist[:, :n_static] - rad[None, :]))
         if dist.shape[1] > n_static:
             out["min_vessel"] = float(np.min(dist[:, n_static:]))
-        out["intrusion"] = float(np.max(req - dist))
+        intr = req - dist
+        out["intrusion"] = float(np.max(intr))
+        if n_static:
+            out["intrusion_static"] = float(np.max(intr[:, :n_static]))
+        if dist.shape[1] > n_static:
+            out["intrusion_vessel"] = float(np.max(intr[:, n_static:]))
         out["kept"] = out["intrusion"] <= 1e-6
         out["summary"] = (f"min distance {out['min_vessel']:.2f} m to vessels, {out['min_static']:.2f} m to "
                           f"static points, guarantee {'kept' if out['kept'] else 'NOT kept'}")
@@ -688,14 +699,20 @@ class LocalPlanner:
             # current velocity, then standing still)
             best = next(k for k, c in enumerate(checks) if c["kept"])
             return cands[best], "brake", checks[best]
+        n_brake = len(cands)
         K = st.evade_directions
         th = 2 * np.pi * np.arange(K) / K
         for d in np.column_stack([np.cos(th), np.sin(th)]):
             c = self._ramp(p0, v0, st.evade_speed * d, ts, N)
             cands.append(c)
             checks.append(self.check_plan(c, p0, others, static_points))
-        best = int(np.argmin([c["intrusion"] for c in checks]))
-        return cands[best], ("brake" if checks[best]["kept"] else "evade"), checks[best]
+        # static points first (walls are where they are; predictions are only predictions):
+        # the candidates with the least intrusion into the static pairs, then among them the
+        # least intrusion into the vessel pairs
+        s_int = np.array([c["intrusion_static"] for c in checks])
+        ok = np.nonzero(s_int <= max(float(s_int.min()), 0.0) + 1e-9)[0]
+        best = int(ok[np.argmin([checks[k]["intrusion_vessel"] for k in ok])])
+        return cands[best], ("brake" if best < n_brake else "evade"), checks[best]
 
 
     # --- internals ------------------------------------------------------------------------------

@@ -9,8 +9,7 @@ guidance:
   d_safe: 1.5         # m
   point_spacing: 1.0  # m
   follower:
-    spacing: safe     # eq. (14')-(16'): distance headway below min_speed, slots kept clear
-    min_speed: 0.3    # m/s
+    spacing: safe     # eq. (14')-(16'): distance headway below the route speed, slots kept clear
 timing:
   physics_dt: 0.004   # s
   control_period: 0.5 # s (2 Hz, as the paper)

@@ -49,6 +49,10 @@ def build_agents(sc: Scenario, design: dict[str, FossenParams], cmap, navigation
             kw["fleets"] = fleets
             kw["follower_settings"] = {**sc.guidance.follower, "headway": v.formation.headway,
                                        "offset": v.formation.offset}
+            if "min_speed" not in sc.guidance.follower:
+                # distance headway below the fleet's route speed: the formation keeps the
+                # geometry it has at cruise when the leader slows down or stops
+                kw["follower_settings"]["min_speed"] = sc.routes()[fleets[v.name]].speed
         if v.name in navigation:
             i = v.initial
             kw["navigation"] = {"settings": navigation[v.name],

@@ -73,14 +73,24 @@ class TraceRecorder(Observer):
 
 class KpiObserver(Observer):
     """The paper's KPIs (testbed/sim/kpis.py), separation and clearance at the log rate,
-    solver statistics, contacts and missed deadlines: ``kpis(sim, status, wall)``."""
+    solver statistics, contacts and missed deadlines: ``kpis(sim, status, wall)``.
+
+    Safety figures besides min_separation: ``min_separation_at_s`` and
+    ``min_separation_pair`` (when and between whom), ``time_below_d_safe_s`` (time, at the
+    log rate, during which some pair of vessels is closer than d_safe) and
+    ``fallbacks_by_kind`` ({"component/fallback": count}, e.g. "milp/brake")."""
 
     def __init__(self) -> None:
         self.traces: dict[str, kpi_mod.VesselTrace] = {}
         self.solve_times: dict[str, list[float]] = {}
         self.failures: dict[str, int] = {}
         self.fallbacks: dict[str, int] = {}
+        self.fallback_kinds: dict[str, int] = {}
         self.min_sep = math.inf
+        self.min_sep_at = None
+        self.min_sep_pair = None
+        self.below_s = 0.0
+        self._t_prev = None
         self.min_clear = math.inf
         self.missed = 0
 
@@ -95,10 +105,17 @@ class KpiObserver(Observer):
         names = sim.names
         pos = {n: st[n][0][:2] for n in names}
         cmap = sim.canal_map
+        step_min = math.inf
         for i, a in enumerate(names):
             self.min_clear = min(self.min_clear, cmap.clearance(pos[a]) if self._has_map else math.inf)
             for b in names[i + 1:]:
-                self.min_sep = min(self.min_sep, float(np.linalg.norm(pos[a] - pos[b])))
+                d = float(np.linalg.norm(pos[a] - pos[b]))
+                step_min = min(step_min, d)
+                if d < self.min_sep:
+                    self.min_sep, self.min_sep_at, self.min_sep_pair = d, float(t), [a, b]
+        if self._t_prev is not None and step_min < sim.scenario.guidance.d_safe:
+            self.below_s += float(t) - self._t_prev
+        self._t_prev = float(t)
 
     def on_vessel_control(self, sim, t, name, out, u, solve_s) -> None:
         for comp, dg in out.diagnostics.items():
@@ -107,6 +124,8 @@ class KpiObserver(Observer):
                 self.failures[comp] = self.failures.get(comp, 0) + 1
             if dg.fallback:
                 self.fallbacks[comp] = self.fallbacks.get(comp, 0) + 1
+                key = f"{comp}/{dg.fallback}"
+                self.fallback_kinds[key] = self.fallback_kinds.get(key, 0) + 1
         ref = np.asarray(out.reference)
         gref = np.asarray(out.global_reference)
         self.traces[name].add(t, sim.vessel_state(name)[0], u, ref[min(1, len(ref) - 1)],
@@ -128,6 +147,10 @@ class KpiObserver(Observer):
             "real_time_factor": sim_time / wall if wall > 0 else float("inf"),
             "d_safe": sc.guidance.d_safe,
             "min_separation": self.min_sep if math.isfinite(self.min_sep) else None,
+            "min_separation_at_s": self.min_sep_at,
+            "min_separation_pair": self.min_sep_pair,
+            "time_below_d_safe_s": self.below_s,
+            "fallbacks_by_kind": dict(sorted(self.fallback_kinds.items())),
             "min_clearance": self.min_clear if math.isfinite(self.min_clear) else None,
             "vessel_contacts": counts["vessel"], "wall_contacts": counts["wall"],
             "obstacle_contacts": counts["obstacle"],

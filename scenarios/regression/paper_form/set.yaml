@@ -1,0 +1,22 @@
+# The paper's form of the guidance, pinned: S1-S6 as in ../set.yaml, with the follower
+# planner's eq. (14)-(16) as published (guidance.follower.spacing=time) and the local
+# planner's fallback chain as it was before issue 18 (guidance.local_planner.fallback=
+# previous_slow). The baselines in paper_form/baselines/ are copies of ../baselines/S1-S6.json
+# as committed before issue 18 (eaf8a0c; only their "overrides" and "notes" fields edited),
+# so this set checks that the paper's form still reproduces those KPIs within the regression
+# tolerances (tests/test_formations.py runs it; by hand:
+#   python -c "from testbed.regression.regress import regress; from pathlib import Path as P;
+#   d = P('scenarios/regression/paper_form'); raise SystemExit(regress(set_file=d/'set.yaml',
+#   baseline_dir=d/'baselines', out_dir=P('/tmp/paper_form')).exit_code)")
+# Do not regenerate these baselines with the new default guidance: they are the paper's.
+defaults:
+  overrides: [timing.duration=60, timing.kpi_warmup=10, guidance.follower.spacing=time,
+              guidance.local_planner.fallback=previous_slow]
+  position_tol_m: 0.5
+entries:
+  - {name: S1, scenario: S1}
+  - {name: S2, scenario: S2}
+  - {name: S3, scenario: S3, overrides: [timing.duration=40]}
+  - {name: S4, scenario: S4}
+  - {name: S5, scenario: S5}
+  - {name: S6, scenario: S6}
