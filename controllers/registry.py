@@ -197,7 +197,8 @@ def make_agent(vessel_id: str, controller: str | Any, params: FossenParams,
     ready Controller object. Settings may be dataclass instances or plain mappings.
     ``navigation``: {"settings": EKFSettings mapping, "initial": ((x, y, psi), (u, v, r))}
     gives the agent its own EKF (the vessel has sensors), or None. ``fleets``: vessel -> the
-    leader of its fleet, for a follower's yield rules (``FollowerSettings.spacing = "safe"``).
+    leader of its fleet, for a follower's yield rules (``FollowerSettings.spacing = "safe"``)
+    and a leader's giving way (``LeaderSettings.give_way``).
     """
     from controllers.agent import Agent, AgentSettings
     from controllers.guidance import (FollowerPlanner, FollowerSettings, LeaderPlanner,
@@ -209,7 +210,8 @@ def make_agent(vessel_id: str, controller: str | Any, params: FossenParams,
             raise ValueError("make_agent: role 'leader' needs a route")
         if isinstance(route, Mapping):
             route = Route(**route)
-        guidance = LeaderPlanner(route, _settings(LeaderSettings, leader_settings))
+        guidance = LeaderPlanner(route, _settings(LeaderSettings, leader_settings), fleets=fleets,
+                                 vessel_id=vessel_id)
     elif role == "follower":
         if not leader_id:
             raise ValueError("make_agent: role 'follower' needs leader_id")

@@ -332,3 +332,34 @@ def test_yield_rules_are_acyclic():
     assert C.yields_to("L", 0.0, 5.0) and C.yields_to("someone", 0.0, 5.0)
     D = FollowerPlanner("L", FollowerSettings(), fleets={"L": "L", "M": "M", "D": "L", "C": "M"}, vessel_id="D")
     assert not D.yields_to("C", 5.0, 0.0)
+
+
+def test_leader_gives_way_to_a_fleet_with_priority():
+    """Two leaders on crossing routes: 'bravo' (lower fleet priority) waits before the crossing
+    while 'alpha' passes, then sails on at its speed; 'alpha' never waits for 'bravo'."""
+    from controllers.guidance import LeaderSettings
+
+    fleets = {"alpha": "alpha", "bravo": "bravo"}
+    A = LeaderPlanner(Route(np.array([[0.0, -20.0], [0.0, 40.0]]), speed=1.0), LeaderSettings(), fleets, "alpha")
+    B = LeaderPlanner(Route(np.array([[20.0, 0.0], [-40.0, 0.0]]), speed=1.0), LeaderSettings(), fleets, "bravo")
+    assert B.gives_way_to("alpha") and not A.gives_way_to("bravo") and not B.gives_way_to("bravo")
+    ea, eb = np.array([0.0, -20.0, math.pi / 2]), np.array([20.0, 0.0, math.pi])
+    dmin, waited = np.inf, 0
+    for k in range(80):
+        t = k * TS
+        ra, rb = A.reference(t, ea, 10, TS), B.reference(t, eb, 10, TS)
+        waited += B.status == "giving_way"
+        assert A.status != "giving_way"
+        ma = Message("alpha", t, ea.copy(), ra[:, :2].copy(), ra[:, 2].copy(), TS)
+        mb = Message("bravo", t, eb.copy(), rb[:, :2].copy(), rb[:, 2].copy(), TS)
+        A.update([mb])
+        B.update([ma])
+        ea, eb = ra[1].copy(), rb[1].copy()          # perfect tracking
+        dmin = min(dmin, float(np.linalg.norm(ea[:2] - eb[:2])))
+    assert waited > 0 and dmin >= LeaderSettings().give_way - 0.5 - 1e-9
+    assert eb[0] < -5.0                               # bravo got through after alpha
+    # without a fleet map (the paper's single leader) nothing changes
+    C = LeaderPlanner(Route(np.array([[20.0, 0.0], [-40.0, 0.0]]), speed=1.0))
+    C.update([Message("alpha", 0.0, np.zeros(3), np.zeros((11, 2)), np.zeros(11), TS)])
+    np.testing.assert_array_equal(C.reference(0.0, None, 10, TS),
+                                  LeaderPlanner(Route(np.array([[20.0, 0.0], [-40.0, 0.0]]), speed=1.0)).reference(0.0, None, 10, TS))

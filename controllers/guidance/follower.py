@@ -316,18 +316,22 @@ class FollowerPlanner:
         return T, X, sig
 
     @staticmethod
-    def _track_points(X, sig, k_now: int, s_q) -> np.ndarray:
+    def _track_points(X, sig, k_now, s_q) -> np.ndarray:
         """Poses [x, y, psi] of the track at arcs s_q: from the most recent segment (ending at
-        or before knot k_now) containing each; behind the smallest arc reached, straight back
-        along the heading of the knot where it is reached."""
+        or before knot k_now, an int or one per query) containing each; behind the smallest arc
+        reached by then, straight back along the heading of the knot where it is reached;
+        ahead of the largest, that knot."""
         s_q = np.atleast_1d(np.asarray(s_q, dtype=float))
+        k = np.broadcast_to(np.asarray(k_now, dtype=int), s_q.shape)
         out = np.empty((len(s_q), 3))
-        if k_now >= 1:
-            a, b = sig[:k_now], sig[1:k_now + 1]
+        kmax = int(k.max()) if len(k) else 0
+        if kmax >= 1:
+            a, b = sig[:kmax], sig[1:kmax + 1]
             lo, hi = np.minimum(a, b), np.maximum(a, b)
-            inside = (s_q[:, None] >= lo[None, :] - 1e-12) & (s_q[:, None] <= hi[None, :] + 1e-12)
+            inside = ((s_q[:, None] >= lo[None, :] - 1e-12) & (s_q[:, None] <= hi[None, :] + 1e-12)
+                      & (np.arange(kmax)[None, :] < k[:, None]))
             has = inside.any(axis=1)
-            seg = k_now - 1 - np.argmax(inside[:, ::-1], axis=1)
+            seg = kmax - 1 - np.argmax(inside[:, ::-1], axis=1)
         else:
             has = np.zeros(len(s_q), dtype=bool)
             seg = np.zeros(len(s_q), dtype=int)
@@ -338,41 +342,42 @@ class FollowerPlanner:
             f = np.where(safe, (s_q[has] - sig[j]) / np.where(safe, den, 1.0), 1.0)
             out[has] = X[j] + f[:, None] * (X[j + 1] - X[j])
         if (~has).any():
-            kmin = int(np.argmin(sig[:k_now + 1]))
-            khi = int(np.argmax(sig[:k_now + 1]))
-            for q in np.nonzero(~has)[0]:
-                if s_q[q] > sig[khi]:          # ahead of the whole track: its farthest point
-                    out[q] = X[khi]
-                    continue
-                back = sig[kmin] - s_q[q]
-                psi0 = X[kmin, 2]
-                out[q] = [X[kmin, 0] - back * math.cos(psi0), X[kmin, 1] - back * math.sin(psi0), psi0]
+            idx = np.arange(len(sig))
+            # latest knot holding the smallest (largest) arc up to each knot
+            kmin = np.maximum.accumulate(np.where(sig == np.minimum.accumulate(sig), idx, 0))
+            khi = np.maximum.accumulate(np.where(sig == np.maximum.accumulate(sig), idx, 0))
+            q = np.nonzero(~has)[0]
+            km, kh = kmin[k[q]], khi[k[q]]
+            ahead = s_q[q] > sig[kh]
+            back = sig[km] - s_q[q]
+            psi0 = X[km, 2]
+            pts = np.column_stack([X[km, 0] - back * np.cos(psi0), X[km, 1] - back * np.sin(psi0), psi0])
+            out[q] = np.where(ahead[:, None], X[kh], pts)
         return out
 
     @staticmethod
-    def _progress(X, sig, k_now: int, p) -> float:
-        """Arc of the point of the track (up to knot k_now) nearest to position p; the track
-        continues straight back behind its first knot (negative arcs), as in the slots."""
-        p = np.asarray(p, dtype=float)[:2]
-        psi0 = X[0, 2]
-        back = -((p[0] - X[0, 0]) * math.cos(psi0) + (p[1] - X[0, 1]) * math.sin(psi0))
-        if back > 0:   # behind the first knot: on the straight continuation if it is nearer
-            foot = X[0, :2] - back * np.array([math.cos(psi0), math.sin(psi0)])
-            d_back = float(np.hypot(*(foot - p)))
-        else:
-            d_back = math.inf
+    def _progress(X, sig, k_now: int, p) -> np.ndarray:
+        """Arcs of the points of the track (up to knot k_now) nearest to positions p (M, 2); the
+        track continues straight back behind its first knot (negative arcs), as the slots do."""
+        p = np.atleast_2d(np.asarray(p, dtype=float))[:, :2]
+        c0, s0 = math.cos(X[0, 2]), math.sin(X[0, 2])
+        back = -((p[:, 0] - X[0, 0]) * c0 + (p[:, 1] - X[0, 1]) * s0)
+        foot_b = X[0, :2][None, :] - back[:, None] * np.array([c0, s0])[None, :]
+        d_back = np.where(back > 0, np.hypot(foot_b[:, 0] - p[:, 0], foot_b[:, 1] - p[:, 1]), np.inf)
+        s_back = sig[0] - back
         A, B = X[:k_now, :2], X[1:k_now + 1, :2]
         if len(A) == 0:
-            return float(sig[0] - back) if back > 0 else float(sig[0])
+            return np.where(back > 0, s_back, sig[0])
         d = B - A
         L2 = np.einsum("ij,ij->i", d, d)
-        f = np.clip(np.einsum("ij,ij->i", p - A, d) / np.where(L2 > 0, L2, 1.0), 0.0, 1.0)
-        foot = A + f[:, None] * d
-        dist = np.hypot(foot[:, 0] - p[0], foot[:, 1] - p[1])
-        j = int(np.argmin(dist))
-        if d_back < dist[j] - 1e-9:
-            return float(sig[0] - back)
-        return float(sig[j] + f[j] * (sig[j + 1] - sig[j]))
+        rel = p[:, None, :] - A[None, :, :]                               # (M, S, 2)
+        f = np.clip(np.einsum("msj,sj->ms", rel, d) / np.where(L2 > 0, L2, 1.0)[None, :], 0.0, 1.0)
+        foot = A[None, :, :] + f[:, :, None] * d[None, :, :]
+        dist = np.hypot(foot[..., 0] - p[:, None, 0], foot[..., 1] - p[:, None, 1])
+        j = np.argmin(dist, axis=1)
+        m = np.arange(len(p))
+        s_track = sig[j] + f[m, j] * (sig[j + 1] - sig[j])
+        return np.where(d_back < dist[m, j] - 1e-9, s_back, s_track)
 
     def yields_to(self, other: str, s_other: float, s_self: float) -> bool:
         """The yield rule of ``spacing = "safe"`` (module docstring): True when this follower
@@ -403,17 +408,32 @@ class FollowerPlanner:
         gap = np.where(dist_mode, g, gap_t)
         out = lp.copy()
         k_rows = np.minimum(np.searchsorted(T, t_rows - 1e-9), len(T) - 1)
-        for r in np.nonzero(dist_mode)[0]:
-            out[r] = self._track_points(X, sig, int(k_rows[r]), [s_now[r] - gap[r]])[0]
+        if dist_mode.any():
+            r = np.nonzero(dist_mode)[0]
+            out[r] = self._track_points(X, sig, k_rows[r], s_now[r] - gap[r])
         status = "distance_headway" if dist_mode.any() else None
         if st.slot_clearance > 0 and self._others:
             k0 = int(k_rows[0])
-            s_self = self._progress(X, sig, k0, eta) if eta is not None else float(s_now[0] - gap[0])
-            obs = []
+            s_self = float(self._progress(X, sig, k0, eta)[0]) if eta is not None else float(s_now[0] - gap[0])
+            # the slots (before any slide): vessels whose last pose is farther from all of them
+            # than slot_clearance + 2 m/s x (horizon + message age) cannot reach them
+            c_, s_ = np.cos(out[:, 2]), np.sin(out[:, 2])
+            slots = np.column_stack([out[:, 0] - s_ * y, out[:, 1] + c_ * y])
+            lo_b, hi_b = slots.min(axis=0), slots.max(axis=0)
+            ids, preds = [], []
             for vid, m in sorted(self._others.items()):
+                reach = st.slot_clearance + 2.0 * (H * ts + max(t - m.stamp, 0.0))
+                gap_b = np.maximum(np.maximum(lo_b - m.pose[:2], m.pose[:2] - hi_b), 0.0)
+                if math.hypot(gap_b[0], gap_b[1]) > reach:
+                    continue
                 pred = resample_prediction(m, t, H, ts, t - m.stamp <= st.max_prediction_age + 1e-9)
-                if np.all(np.isfinite(pred)) and self.yields_to(vid, self._progress(X, sig, k0, pred[0]), s_self):
-                    obs.append(pred)
+                if np.all(np.isfinite(pred)):
+                    ids.append(vid)
+                    preds.append(pred)
+            obs = []
+            if preds:
+                prog = self._progress(X, sig, k0, np.array([q[0] for q in preds]))
+                obs = [q for vid, q, s_o in zip(ids, preds, prog) if self.yields_to(vid, float(s_o), s_self)]
             # the leader itself: its predicted positions on this grid
             lead_now = self.leader_pose(t_rows, t)[:, :2]
             obs.append(lead_now)

@@ -25,6 +25,21 @@ Closed routes wrap around (s is kept unwrapped; positions are taken modulo the r
 length). Open routes stop cleanly: over the last ``stop_distance`` metres the speed ramps down
 with constant deceleration a = v^2 / (2 stop_distance) to zero exactly at the final waypoint;
 afterwards the reference stays at the final point and keeps the final tangent heading.
+
+Giving way (several fleets, issue 18): with a fleet map (vessel -> the leader of its fleet,
+given by the scenario builder) and ``give_way`` > 0, the leader's reference waits before it
+would come within ``give_way`` of where a vessel it gives way to will be: a vessel of a
+fleet whose leader's name sorts before its own (fleet priority, the same rule as the
+followers' slots) or a vessel without fleet information. The test looks
+``give_way_horizon`` seconds ahead along the route (beyond the other's shared prediction it
+is extrapolated at constant velocity) and counts a step i of the route as blocked when the
+other is within ``give_way`` of it at any step j with |i - j| ts <= ``give_way_window`` (a
+crossing is blocked for a while before and after the other passes). The rows from the first
+blocked step on repeat the row before it, and when the very next step is blocked the schedule
+pauses (in "time" mode the start time moves on by the time waited), so the leader waits
+before a crossing instead of meeting the other fleet in it, and sails on at its speed,
+without catching up, once the way is clear. Vessels of its own fleet never make it wait.
+``status`` is "giving_way" while the reference waits.
 """
 
 from __future__ import annotations
@@ -35,6 +50,7 @@ import math
 import numpy as np
 
 from controllers.guidance._util import check_choice, coerce_float
+from controllers.protocol import resample_prediction
 
 
 @dataclasses.dataclass(frozen=True)
@@ -152,6 +168,16 @@ class LeaderSettings:
     """"projection" mode: search window either side of the previous arc position, m (> 0)."""
     start_time: float | None = None
     """"time" mode: time at which the leader is at the first waypoint, s; None = first call."""
+    give_way: float = 3.0
+    """Distance the reference keeps from the predicted positions of the vessels this leader
+    gives way to (module docstring), m (>= 0; 0 = off). Only with a fleet map."""
+    give_way_horizon: float = 20.0
+    """Giving way: how far ahead along the route the way is checked, s (> 0)."""
+    give_way_window: float = 4.0
+    """Giving way: a route step is blocked when the other is near it up to this long before or
+    after, s (>= 0)."""
+    max_prediction_age: float = 2.0
+    """Giving way: messages older than this are extrapolated no further, s (> 0)."""
 
     def __post_init__(self) -> None:
         check_choice(self, "advance", ("time", "projection"))
@@ -160,18 +186,37 @@ class LeaderSettings:
         coerce_float(self, "projection_window", 0.0, lo_open=True)
         if self.start_time is not None:
             coerce_float(self, "start_time")
+        coerce_float(self, "give_way", 0.0, 100.0)
+        coerce_float(self, "give_way_horizon", 0.0, 600.0, lo_open=True)
+        coerce_float(self, "give_way_window", 0.0, 600.0)
+        coerce_float(self, "max_prediction_age", 0.0, None, lo_open=True)
 
 
 class LeaderPlanner:
     """Global reference of the leader along a ``Route`` (see the module docstring)."""
 
-    def __init__(self, route: Route, settings: LeaderSettings | None = None) -> None:
+    def __init__(self, route: Route, settings: LeaderSettings | None = None, fleets: dict | None = None,
+                 vessel_id: str | None = None) -> None:
         self.route = route
         self.settings = settings or LeaderSettings()
+        self.fleets = None if fleets is None else dict(fleets)
+        """vessel -> the leader of its fleet; None: the leader gives way to no one."""
+        self.vessel_id = vessel_id
         self.status = "ok"
         self.reset()
 
+    def gives_way_to(self, other: str) -> bool:
+        """True when this leader's reference waits for vessel ``other`` (module docstring)."""
+        if self.fleets is None or other == self.vessel_id:
+            return False
+        fleet = self.fleets.get(other)
+        if fleet is None:
+            return True
+        return fleet != self.vessel_id and fleet < (self.vessel_id or "")
+
     def reset(self) -> None:
+        self._others: dict = {}
+        self._t_last: float | None = None
         self._t_start = self.settings.start_time
         self._s_prev: float | None = None
         self.arc_position = 0.0
@@ -244,12 +289,54 @@ class LeaderPlanner:
             tau0 = self.time_at_arc(s0 - lap) + lap / self.route.speed
         taus = tau0 + ts * np.arange(horizon + 1)
         s = self.arc_at_time(taus)
-        self.arc_position = float(s[0])
         self.status = "finished" if (not self.route.closed and s[0] >= self.route.length - 1e-9) else "ok"
+        if self._others and st.give_way > 0:
+            s = self._give_way(t, tau0, s, horizon, ts)
+        self._t_last = float(t)
+        self.arc_position = float(s[0])
         pos = self.route.point_at(s)
         psi = np.unwrap(self.route.tangent_heading(s, st.heading_half_width))
         psi = psi - 2 * np.pi * np.round(psi[0] / (2 * np.pi))
         return np.column_stack([pos, psi])
 
-    def update(self, messages) -> None:  # the leader's global plan ignores the others
+    def _give_way(self, t: float, tau0: float, s: np.ndarray, horizon: int, ts: float) -> np.ndarray:
+        st = self.settings
+        n = max(int(math.ceil(st.give_way_horizon / ts - 1e-9)), horizon)
+        if st.advance == "time":
+            s_ext = self.arc_at_time(tau0 + ts * np.arange(n + 1))
+        else:
+            s_ext = np.concatenate([s, self.arc_at_time(tau0 + ts * np.arange(horizon + 1, n + 1))])
+        pos = self.route.point_at(s_ext)
+        w = int(round(st.give_way_window / ts))
+        blocked = np.zeros(n + 1, dtype=bool)
+        for vid, m in sorted(self._others.items()):
+            o = resample_prediction(m, t, n, ts, t - m.stamp <= st.max_prediction_age + 1e-9)
+            if not np.all(np.isfinite(o)):
+                continue
+            near = np.hypot(pos[:, None, 0] - o[None, :, 0], pos[:, None, 1] - o[None, :, 1]) < st.give_way
+            ij = np.abs(np.arange(n + 1)[:, None] - np.arange(n + 1)[None, :]) <= w
+            blocked |= (near & ij).any(axis=1)
+        blocked[0] = False
+        if not blocked.any():
+            return s
+        r = int(np.argmax(blocked))
+        if r > horizon:
+            return s
+        s = s.copy()
+        s[r:] = s[r - 1]
+        self.status = "giving_way"
+        if r == 1 and st.advance == "time" and self._t_last is not None and self._t_start is not None:
+            self._t_start += max(float(t) - self._t_last, 0.0)    # the schedule pauses
+        return s
+
+    def update(self, messages) -> None:
+        """The route ignores the others; with a fleet map and ``give_way``, the newest message
+        of every vessel this leader gives way to is kept."""
+        if self.fleets is None or self.settings.give_way <= 0:
+            return None
+        for m in messages:
+            if self.gives_way_to(m.vessel_id):
+                old = self._others.get(m.vessel_id)
+                if old is None or m.stamp >= old.stamp:
+                    self._others[m.vessel_id] = m
         return None

@@ -597,15 +597,28 @@ class LocalPlanner:
         self.counters[key] = self.counters.get(key, 0) + 1
         return self._finish(pos, psi_seed, diag, t0, nb, npairs)
 
-    def _pairs_exact(self, p0, N, others, static_points):
-        """(required distance (m, P+V), d_now, point per step (N, P+V, 2)) of every pair."""
+    def _pairs_exact(self, p0, N, others, static_points, reach=None):
+        """(required distance (m, P+V), d_now, point per step (N, P+V, 2), number of static
+        pairs, their radii, lower bound of the distance to the static points left out) of every
+        pair. With ``reach`` (the plan's largest distance from p0) static points farther than
+        reach + d_safe_obstacle + margin + 5 m are left out: no plan within reach can come
+        closer to them than its bound."""
         st = self.settings
         parts_q, parts_D, parts_now = [], [], []
+        rad_in, far_lb = np.zeros(0), math.inf
         if static_points is not None and len(static_points):
             P, rad = _split_points(static_points)
+            d0 = np.linalg.norm(P - p0, axis=1)
+            if reach is not None:
+                lb = d0 - reach - rad
+                near = lb <= st.d_safe_obstacle + st.margin + 5.0
+                if (~near).any():
+                    far_lb = float(lb[~near].min())
+                P, rad, d0 = P[near], rad[near], d0[near]
+            rad_in = rad
             parts_q.append(np.broadcast_to(P[None], (N, len(P), 2)))
             parts_D.append(st.d_safe_obstacle + rad)
-            parts_now.append(np.linalg.norm(P - p0, axis=1))
+            parts_now.append(d0)
         for o in others:
             o = np.asarray(o, dtype=float).reshape(-1, 2)
             if len(o) == 0 or not np.all(np.isfinite(o)):
@@ -615,32 +628,38 @@ class LocalPlanner:
             parts_D.append(np.array([st.d_safe_vessel]))
             parts_now.append(np.array([float(np.linalg.norm(o[0] - p0))]))
         if not parts_q:
-            return np.zeros(0), np.zeros(0), np.zeros((N, 0, 2)), 0
+            return np.zeros(0), np.zeros(0), np.zeros((N, 0, 2)), 0, rad_in, far_lb
         n_static = len(parts_D[0]) if (static_points is not None and len(static_points)) else 0
-        return (np.concatenate(parts_D), np.concatenate(parts_now), np.concatenate(parts_q, axis=1), n_static)
+        return (np.concatenate(parts_D), np.concatenate(parts_now), np.concatenate(parts_q, axis=1), n_static,
+                rad_in, far_lb)
 
     def check_plan(self, pos, p0, others, static_points, margin: float = 0.0, ts: float = 0.5,
                    grow: bool = False) -> dict:
         """Exact (Euclidean) check of a plan against every pair: the smallest distance to a
         vessel prediction and to a static point (minus its radius) over steps 1..N, and the
         worst intrusion into the stated guarantee min(D + margin, d_now - 0.02 [+ i v_recover
-        ts when ``grow``]) (<= 1e-6: kept)."""
+        ts when ``grow``]) (<= 1e-6: kept). Static points more than 5 m beyond their bound from
+        anything the plan reaches are skipped (they cannot intrude); "min_static" is exact
+        below that, a lower bound above it."""
         pos = np.asarray(pos, dtype=float)
         N = len(pos) - 1
-        D, now, Q, n_static = self._pairs_exact(np.asarray(p0, dtype=float)[:2], N, others, static_points)
+        p0 = np.asarray(p0, dtype=float)[:2]
+        reach = float(np.max(np.linalg.norm(pos - p0, axis=1))) if N >= 1 else 0.0
+        D, now, Q, n_static, rad, far_lb = self._pairs_exact(p0, N, others, static_points, reach)
         out = {"min_vessel": math.inf, "min_static": math.inf, "intrusion": -math.inf, "kept": True,
                "intrusion_static": -math.inf, "intrusion_vessel": -math.inf}
         if D.size == 0 or N < 1:
-            out["summary"] = "no pairs"
+            out["min_static"] = far_lb
+            out["summary"] = "no pairs near"
             return out
         dist = np.linalg.norm(pos[1:, None, :] - Q, axis=2)                 # (N, pairs)
         base = np.maximum(now - 0.02, 0.05)[None, :]     # as the MILP's recovery rows
         if grow:
             base = base + self.settings.v_recover * ts * np.arange(1, N + 1)[:, None]
         req = np.minimum((D + margin)[None, :], base) * np.ones((N, 1))
+        out["min_static"] = far_lb          # static points left out: a lower bound (> bound + 5 m)
         if n_static:
-            _, rad = _split_points(static_points)
-            out["min_static"] = float(np.min(dist[:, :n_static] - rad[None, :]))
+            out["min_static"] = min(float(np.min(dist[:, :n_static] - rad[None, :])), far_lb)
         if dist.shape[1] > n_static:
             out["min_vessel"] = float(np.min(dist[:, n_static:]))
         intr = req - dist

@@ -44,6 +44,7 @@ def build_agents(sc: Scenario, design: dict[str, FossenParams], cmap, navigation
             kw["route"] = {"waypoints": np.asarray(route.waypoints, dtype=float),
                            "speed": route.speed, "closed": route.closed}
             kw["leader_settings"] = sc.guidance.leader or None
+            kw["fleets"] = fleets
         else:
             kw["leader_id"] = fleets[v.name]
             kw["fleets"] = fleets
