@@ -62,10 +62,12 @@ follower starting in its slot behind a leader at rest has a slot there).
 Then each slot is kept ``slot_clearance`` from the predicted positions (at the same time
 step) of every vessel this follower *yields to*, by sliding it back along the track in
 steps of ``slide_step`` (at most ``max_slide``; if no clear point is found the farthest one
-is kept and ``status`` says "slot_blocked"). Yield rules (acyclic, so two followers never
-push each other's slots): a follower yields to its own leader; to a follower of the same
-fleet whose position projects ahead of its own on the leader's track (ties: the smaller
-name goes first); to the vessels of another fleet whose leader's name sorts before its own
+is kept and ``status`` says "slot_blocked"). Yield rules (for any two followers exactly one
+yields, so two never push each other's slots; a cycle needs three followers abreast within
+two bands and is not excluded): a follower yields to its own leader; to a follower of the same
+fleet whose position projects ahead of its own on the leader's track by more than
+``yield_band`` (abreast, within the band: the smaller name goes first); to the vessels of
+another fleet whose leader's name sorts before its own
 leader's (fleet priority); and to every vessel it has no fleet information about. Vessels
 it does not yield to are left to the local planner (they yield to it). ``status`` is
 "distance_headway" on steps where (14') is in distance mode and "slot_slid" where a slot
@@ -118,13 +120,33 @@ class FollowerSettings:
     slowing leader leaves the formation in its cruise geometry."""
     min_gap: float = 0.0
     """"safe": smallest along-track gap behind the leader g_min, m (>= 0); e.g. for headway 0."""
-    slot_clearance: float = 2.5
+    slot_clearance: float = 1.9
     """"safe": distance a slot keeps from the predicted positions of the vessels this follower
-    yields to, m (>= 0; 0 = no sliding)."""
+    yields to, m (>= 0; 0 = no sliding). The scenario builder sets it to d_safe + the local
+    planner's margin unless the scenario gives it: a slot is then a reference the local
+    planner can follow exactly, and slots of a formation spaced wider than that never slide
+    at cruise (measured: with 2.5 m, slots 2.2 m apart slid at every step, and the jitter of
+    the references fed the FL-MPC followers' tracking errors)."""
     max_slide: float = 40.0
     """"safe": farthest a slot slides back along the track, m (> 0)."""
     slide_step: float = 0.25
     """"safe": resolution of the slide, m (> 0)."""
+    yield_band: float = 1.0
+    """"safe": two followers of a fleet whose arcs on the track differ by at most this are
+    abreast, and the smaller name goes first (a pair swapping offsets at the same headway
+    keeps one order instead of flipping it with every jostle), m (>= 0)."""
+    offset_heading: str = "leader"
+    """"safe": direction the offset y1j is taken from and the slot's heading: "leader" (default:
+    the leader's heading psi1(a) as eq. 16, interpolated along the track in distance mode) or
+    "track" (the course of the leader's track at the slot, a central difference over
+    +-``course_half_width`` of arc). They coincide while the leader sails along its heading;
+    "track" keeps the slots on the path when the leader's heading oscillates (FL-MPC on the
+    field plant swings by up to 0.8 rad, which swings an offset of 2 m by 1.4 m). Measured on
+    the field plant, 300 s: E3 min separation 2.77 m (track) / 2.52 m (leader), S3 1.75 / 1.42 m
+    but S3's clearance to the moored boat 0.69 / 1.18 m; not the default for want of a clear
+    gain."""
+    course_half_width: float = 0.5
+    """"safe", offset_heading "track": half-width of the course's central difference, m (> 0)."""
 
     def __post_init__(self) -> None:
         coerce_float(self, "headway", 0.0, 600.0)
@@ -142,6 +164,9 @@ class FollowerSettings:
         coerce_float(self, "slot_clearance", 0.0, 100.0)
         coerce_float(self, "max_slide", 0.0, 1000.0, lo_open=True)
         coerce_float(self, "slide_step", 0.0, 10.0, lo_open=True)
+        coerce_float(self, "yield_band", 0.0, 100.0)
+        check_choice(self, "offset_heading", ("track", "leader"))
+        coerce_float(self, "course_half_width", 0.0, 50.0, lo_open=True)
 
 
 def _toward(cur: float, target: float, max_step: np.ndarray | float) -> np.ndarray:
@@ -355,6 +380,20 @@ class FollowerPlanner:
             out[q] = np.where(ahead[:, None], X[kh], pts)
         return out
 
+    def _course(self, X, sig, k_now, s_q, psi_near) -> np.ndarray:
+        """Course [rad] of the track at arcs s_q (central difference over +-course_half_width),
+        continuous near psi_near; the heading psi_near where the track does not move."""
+        hw = self.settings.course_half_width
+        s_q = np.atleast_1d(np.asarray(s_q, dtype=float))
+        k = np.broadcast_to(np.asarray(k_now, dtype=int), s_q.shape)
+        a = self._track_points(X, sig, k, s_q - hw)
+        b = self._track_points(X, sig, k, s_q + hw)
+        d = b[:, :2] - a[:, :2]
+        psi_near = np.broadcast_to(np.asarray(psi_near, dtype=float), s_q.shape)
+        moved = np.hypot(d[:, 0], d[:, 1]) > 1e-6
+        c = np.where(moved, np.arctan2(d[:, 1], d[:, 0]), psi_near)
+        return psi_near + np.remainder(c - psi_near + np.pi, 2 * np.pi) - np.pi
+
     @staticmethod
     def _progress(X, sig, k_now: int, p) -> np.ndarray:
         """Arcs of the points of the track (up to knot k_now) nearest to positions p (M, 2); the
@@ -389,9 +428,9 @@ class FollowerPlanner:
         if fleet is None:
             return True                       # no fleet information: yield
         if fleet == mine:                     # same fleet: the one ahead on the track goes first
-            if abs(s_other - s_self) > 1e-6:
+            if abs(s_other - s_self) > self.settings.yield_band:
                 return s_other > s_self
-            return other < (self.vessel_id or "")
+            return other < (self.vessel_id or "")    # abreast (within the band): by name
         return fleet < mine                   # another fleet: fleet priority by leader name
 
     def _safe_slots(self, t, eta, ts, i, tau, h, y, lp):
@@ -412,6 +451,9 @@ class FollowerPlanner:
             r = np.nonzero(dist_mode)[0]
             out[r] = self._track_points(X, sig, k_rows[r], s_now[r] - gap[r])
         status = "distance_headway" if dist_mode.any() else None
+        track = st.offset_heading == "track"
+        if track:
+            out[:, 2] = self._course(X, sig, k_rows, s_now - gap, out[:, 2])
         if st.slot_clearance > 0 and self._others:
             k0 = int(k_rows[0])
             s_self = float(self._progress(X, sig, k0, eta)[0]) if eta is not None else float(s_now[0] - gap[0])
@@ -446,6 +488,8 @@ class FollowerPlanner:
                     continue
                 cand_s = s_now[r] - gap[r] - st.slide_step * np.arange(1, n_step + 1)
                 cand = self._track_points(X, sig, int(k_rows[r]), cand_s)
+                if track:
+                    cand[:, 2] = self._course(X, sig, int(k_rows[r]), cand_s, cand[:, 2])
                 cc, ss = np.cos(cand[:, 2]), np.sin(cand[:, 2])
                 pts = np.column_stack([cand[:, 0] - ss * y[r], cand[:, 1] + cc * y[r]])
                 d = np.min(np.linalg.norm(pts[:, None, :] - O[r][None, :, :], axis=2), axis=1)
