@@ -41,6 +41,13 @@ uncorrelated (cross-correlation -1/N).
 Measured on Table I (seed 0, 300 s, defaults): multisine RMS u, v, r = 0.33 m/s,
 0.18 m/s, 0.47 rad/s (peaks 0.95 m/s, 0.58 m/s, 1.6 rad/s); see docs/identification.md
 for PRBS.
+
+``steps``: what field logs mostly are: each thruster holds a level drawn uniformly from
++-1 (seeded, independent per thruster) for ``clock`` seconds, then jumps to the next (no
+wrench-space design: independent thruster commands, as a joystick or a simple controller
+gives them); scaled so the largest |level| is ``amplitude`` times the thrust limit (default
+0.5: 10 N). With 2 s steps this spins the Table I hull at up to ~12 rad/s (10 N) or ~25 rad/s
+(20 N): docs/identification.md measures the estimators on such logs.
 """
 
 from __future__ import annotations
@@ -50,8 +57,12 @@ from pathlib import Path
 
 import numpy as np
 
-KINDS = ("multisine", "prbs")
-DEFAULT_AMPLITUDE = {"multisine": 0.3, "prbs": 0.2}
+from testbed.errors import TestbedError
+
+KINDS = ("multisine", "prbs", "steps")
+MAX_ROWS = 10_000_000
+"""More rows than this (e.g. --duration 1e9) is a flag mistake, not an excitation."""
+DEFAULT_AMPLITUDE = {"multisine": 0.3, "prbs": 0.2, "steps": 0.5}
 """Largest thruster peak as a fraction of the thrust limit (PRBS has crest factor 1, a
 multisine ~3, so the PRBS default is lower for a similar speed range)."""
 WRENCH_RATIOS = (1.0, 0.5, 0.1, 0.3)
@@ -63,7 +74,7 @@ _PRBS_TAPS = {10: (10, 7), 11: (11, 9), 12: (12, 11, 10, 4), 13: (13, 12, 11, 8)
               15: (15, 14), 16: (16, 15, 13, 4), 17: (17, 14), 18: (18, 11)}
 
 
-class ExcitationError(ValueError):
+class ExcitationError(TestbedError):
     """Bad excitation settings; the message names the option."""
 
 
@@ -150,6 +161,8 @@ def excitation(kind: str = "multisine", duration: float = 300.0, seed: int = 0, 
         raise ExcitationError(f"--duration {duration}: must be a finite number > 0 s")
     if not (math.isfinite(dt) and 0 < dt <= duration / 10):
         raise ExcitationError(f"--dt {dt}: must be a finite number in (0, duration/10] s")
+    if duration / dt > MAX_ROWS:
+        raise ExcitationError(f"--duration {duration} / --dt {dt}: {duration / dt:.3g} rows; at most {MAX_ROWS}")
     amp = DEFAULT_AMPLITUDE[kind] if amplitude is None else amplitude
     if not (math.isfinite(amp) and 0 < amp <= 1):
         raise ExcitationError(f"--amplitude {amp}: must be in (0, 1] (fraction of the thrust limit)")
@@ -166,6 +179,14 @@ def excitation(kind: str = "multisine", duration: float = 300.0, seed: int = 0, 
         if f_min < 1.0 / duration - 1e-12:
             raise ExcitationError(f"--band: f_min {f_min} Hz is below 1/duration = {1 / duration:.4g} Hz")
         base = multisine_base(duration, dt, rng, f_min, f_max)
+    elif kind == "steps":
+        if not (math.isfinite(clock) and clock >= dt - 1e-12):
+            raise ExcitationError(f"--clock {clock}: must be >= --dt {dt} s")
+        t = np.arange(int(round(duration / dt))) * dt
+        levels = rng.uniform(-1.0, 1.0, size=(int(math.ceil(duration / clock)) + 1, 4))
+        u = levels[np.floor(t / clock + 1e-9).astype(int)]
+        u *= amp * limit / np.abs(u).max()
+        return t, np.clip(u, lo, hi)
     else:
         base = prbs_base(duration, dt, rng, clock)
     u = (base * np.asarray(ratios, dtype=float)) @ allocation(vp.a, vp.b).T

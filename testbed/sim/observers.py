@@ -103,16 +103,16 @@ class KpiObserver(Observer):
     def on_record(self, sim, t: float) -> None:
         st = sim.states()
         names = sim.names
-        pos = {n: st[n][0][:2] for n in names}
-        cmap = sim.canal_map
+        pos = np.array([st[n][0][:2] for n in names])
+        if self._has_map:
+            self.min_clear = min(self.min_clear, float(sim.canal_map.clearances(pos).min()))
         step_min = math.inf
         for i, a in enumerate(names):
-            self.min_clear = min(self.min_clear, cmap.clearance(pos[a]) if self._has_map else math.inf)
-            for b in names[i + 1:]:
-                d = float(np.linalg.norm(pos[a] - pos[b]))
+            for j in range(i + 1, len(names)):
+                d = float(np.linalg.norm(pos[i] - pos[j]))
                 step_min = min(step_min, d)
                 if d < self.min_sep:
-                    self.min_sep, self.min_sep_at, self.min_sep_pair = d, float(t), [a, b]
+                    self.min_sep, self.min_sep_at, self.min_sep_pair = d, float(t), [a, names[j]]
         if self._t_prev is not None and step_min < sim.scenario.guidance.d_safe:
             self.below_s += float(t) - self._t_prev
         self._t_prev = float(t)

@@ -37,11 +37,13 @@ from typing import Literal, Optional
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from testbed.errors import TestbedError, load_yaml
+
 MAPS = ("canal_bridge", "marineterrein")
 CONTROLLERS = ("nmpc", "flmpc", "pi")
 
 
-class CampaignError(ValueError):
+class CampaignError(TestbedError):
     """Bad campaign input: the message names the field."""
 
 
@@ -99,12 +101,9 @@ def load_spec(path: str | Path | None = None, **fields) -> CampaignSpec:
     data: dict = {}
     if path is not None:
         path = Path(path)
-        try:
-            data = yaml.safe_load(path.read_text()) or {}
-        except (OSError, yaml.YAMLError) as exc:
-            raise CampaignError(f"{path}: cannot read: {exc}") from None
+        data = load_yaml(path, CampaignError, "a campaign YAML") or {}
         if not isinstance(data, dict):
-            raise CampaignError(f"{path}: expected a mapping")
+            raise CampaignError(f"{path}: expected a mapping of campaign fields, got {type(data).__name__}")
     data.update({k: v for k, v in fields.items() if v is not None})
     try:
         spec = CampaignSpec.model_validate(data)
@@ -365,12 +364,20 @@ def run_campaign(spec: CampaignSpec, out_dir: str | Path, workers: int | None = 
     Returns (SweepResult, summary dict)."""
     from testbed.studies.sweep import sweep
 
+    import shutil
+
     out_dir = Path(out_dir)
+    fresh = not out_dir.exists()
     out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "campaign.json").write_text(json.dumps(spec.model_dump(mode="json"), indent=2))
-    variants = write_variants(spec, out_dir, only)
-    study = write_study(spec, variants, out_dir)
-    res = sweep(study, out_dir, workers=workers, scheduler=scheduler, progress=progress, max_runs=max_runs)
+    try:
+        (out_dir / "campaign.json").write_text(json.dumps(spec.model_dump(mode="json"), indent=2))
+        variants = write_variants(spec, out_dir, only)
+        study = write_study(spec, variants, out_dir)
+        res = sweep(study, out_dir, workers=workers, scheduler=scheduler, progress=progress, max_runs=max_runs)
+    except TestbedError:
+        if fresh:                     # refused input (a bad --set, --only, study): leave nothing behind
+            shutil.rmtree(out_dir, ignore_errors=True)
+        raise
     summary = write_report(out_dir, variants, res.records, spec)
     return res, summary
 
