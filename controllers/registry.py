@@ -215,7 +215,12 @@ def make_agent(vessel_id: str, controller: str | Any, params: FossenParams,
     elif role == "follower":
         if not leader_id:
             raise ValueError("make_agent: role 'follower' needs leader_id")
-        guidance = FollowerPlanner(leader_id, _settings(FollowerSettings, follower_settings), fleets=fleets,
+        fs = dict(follower_settings) if isinstance(follower_settings, Mapping) else follower_settings
+        if isinstance(fs, dict) and "slot_clearance" not in fs:
+            # slots the local planner can follow exactly: its vessel separation + its margin
+            lps = _settings(LocalPlannerSettings, local_planner_settings)
+            fs["slot_clearance"] = float(lps.d_safe_vessel) + float(lps.margin)
+        guidance = FollowerPlanner(leader_id, _settings(FollowerSettings, fs), fleets=fleets,
                                    vessel_id=vessel_id)
     else:
         raise ValueError(f"make_agent: role = {role!r}: allowed roles are ['follower', 'leader']")

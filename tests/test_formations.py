@@ -3,6 +3,7 @@ the paper, the paper's form pinned against the pre-issue baselines, and `testbed
 end to end."""
 
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -53,9 +54,8 @@ def test_route_per_leader_schema(tmp_path):
         mutate(d)
         p = tmp_path / "bad.yaml"
         p.write_text(yaml.safe_dump(d))
-        with pytest.raises(ScenarioError) as exc:
+        with pytest.raises(ScenarioError, match=re.escape(field)):
             load(str(p))
-        assert field in str(exc.value), str(exc.value)
 
 
 @pytest.mark.parametrize("name", ["fleet5_canal_stop", "fleets_crossing", "formation_change"])

@@ -27,7 +27,7 @@ from testbed.logs.run_log import SCHEMAS
 ROOT = Path(__file__).resolve().parents[1]
 SUBPROTOCOLS = ["foxglove.websocket.v1", "foxglove.sdk.v1"]
 TIMING_KEYS = {"wall_time_s", "real_time_factor"}      # wall-clock measurements, not results
-SOLVER_TIMING = {"median_ms", "p99_ms", "max_ms"}
+SOLVER_TIMING = {"median_ms", "p99_ms", "max_ms", "total_ms"}
 _PY_TYPES = {"number": (int, float), "integer": (int,), "string": (str,), "boolean": (bool,),
              "array": (list,), "object": (dict,)}
 

@@ -25,7 +25,7 @@ from testbed.sim.observers import Observer
 from testbed.sim.runner import run_scenario
 
 _TIMING = {"wall_time_s", "real_time_factor"}
-_SOLVER_TIMING = {"median_ms", "p99_ms", "max_ms"}
+_SOLVER_TIMING = {"median_ms", "p99_ms", "max_ms", "total_ms"}
 
 
 def _results(kpis: dict) -> str:

@@ -8,7 +8,6 @@ import numpy as np
 
 from controllers import registry as creg
 from controllers.fossen import FossenParams
-from controllers.guidance.local_planner import LocalPlannerSettings
 from testbed.plant.vessel_model import VesselParams
 from testbed.scenario.schema import Scenario, design_fossen_params
 
@@ -55,10 +54,8 @@ def build_agents(sc: Scenario, design: dict[str, FossenParams], cmap, navigation
                 # distance headway below the fleet's route speed: the formation keeps the
                 # geometry it has at cruise when the leader slows down or stops
                 kw["follower_settings"]["min_speed"] = sc.routes()[fleets[v.name]].speed
-            if "slot_clearance" not in sc.guidance.follower:
-                # slots the local planner can follow exactly: d_safe + its margin
-                kw["follower_settings"]["slot_clearance"] = lp_settings["d_safe_vessel"] + float(
-                    lp_settings.get("margin", LocalPlannerSettings.margin))
+            # slot_clearance, when the scenario does not set it: d_safe + the local planner's
+            # margin (make_agent fills it in from the planner's settings)
         if v.name in navigation:
             i = v.initial
             kw["navigation"] = {"settings": navigation[v.name],

@@ -72,7 +72,7 @@ def solver_stats(times_s: list[float], failures: int, fallbacks: int) -> dict[st
     return {"median_ms": float(np.median(arr)) if arr.size else 0.0,
             "p99_ms": float(np.percentile(arr, 99)) if arr.size else 0.0,
             "max_ms": float(arr.max()) if arr.size else 0.0,
-            "total_s": float(arr.sum() / 1e3),
+            "total_ms": float(arr.sum()),          # wall time, like the other *_ms: not a result
             "calls": int(arr.size), "failures": int(failures), "fallbacks": int(fallbacks)}
 
 

@@ -232,3 +232,15 @@ cases:
   - {id: bench-live-negative-duration, argv: [bench, live, --duration, "-1"], message: "--duration -1.0: must be a finite number > 0 s"}
   - {id: bench-live-json-folder, argv: [bench, live, --json, "{files}"], message: "is a folder; expected a file name"}
   - {id: bench-live-unknown-scenario, argv: [bench, live, --scenario, S9, --duration, "1", --rounds, "1"], message: "unknown scenario 'S9'"}
+  # ------------------------------------------------------------------ campaign
+  - {id: campaign-zero-variants, argv: [campaign, --out, "{out}", --variants, "0"], message: "--variants 0: must be >= 1"}
+  - {id: campaign-binary-spec, argv: [campaign, --out, "{out}", --spec, "{files}/random.bin"], message: "binary file (NUL bytes), not text; expected a campaign YAML"}
+  - {id: campaign-list-spec, argv: [campaign, --out, "{out}", --spec, "{files}/top_list.yaml"], message: "expected a mapping of campaign fields, got list"}
+  - {id: campaign-missing-spec, argv: [campaign, --out, "{out}", --spec, "{tmp}/nope.yaml"], message: "nope.yaml: no such file"}
+  - {id: campaign-bad-vessels, argv: [campaign, --out, "{out}", --vessels, "a-b"], message: "--vessels 'a-b': expected MIN-MAX"}
+  - {id: campaign-zero-workers, argv: [campaign, --out, "{out}", --workers, "0"], message: "--workers 0: must be >= 1"}
+  - {id: campaign-out-is-file, argv: [campaign, --out, "{files}/random.bin"], message: "exists and is not a folder"}
+  - {id: campaign-unknown-map, argv: [campaign, --out, "{out}", --maps, nowhere], message: "maps.0: Input should be 'canal_bridge' or 'marineterrein'"}
+  - {id: campaign-bad-set, argv: [campaign, --out, "{out}", --variants, "2", --set, nokey], message: "--set 'nokey': expected dotted.key=value"}
+  - {id: campaign-no-such-variant, argv: [campaign, --out, "{out}", --variants, "2", --only, "9999"], message: "--only 9999: no such variant"}
+  - {id: campaign-bad-scheduler, argv: [campaign, --out, "{out}", --scheduler, "my-laptop"], message: "Invalid value for '--scheduler'"}
