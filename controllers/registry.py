@@ -189,14 +189,16 @@ def make_agent(vessel_id: str, controller: str | Any, params: FossenParams,
                controller_settings: Mapping[str, Any] | None = None, *, role: str = "leader",
                route=None, leader_id: str | None = None, leader_settings=None,
                follower_settings=None, local_planner: bool = True, local_planner_settings=None,
-               static_points=None, agent_settings=None, navigation=None):
+               static_points=None, agent_settings=None, navigation=None, fleets=None):
     """Convenience factory for an ``Agent``.
 
     role "leader" needs ``route`` (a ``Route``, or a mapping {waypoints, speed, closed});
     role "follower" needs ``leader_id``. ``controller`` is a spec (module docstring) or a
     ready Controller object. Settings may be dataclass instances or plain mappings.
     ``navigation``: {"settings": EKFSettings mapping, "initial": ((x, y, psi), (u, v, r))}
-    gives the agent its own EKF (the vessel has sensors), or None.
+    gives the agent its own EKF (the vessel has sensors), or None. ``fleets``: vessel -> the
+    leader of its fleet, for a follower's yield rules (``FollowerSettings.spacing = "safe"``)
+    and a leader's giving way (``LeaderSettings.give_way``).
     """
     from controllers.agent import Agent, AgentSettings
     from controllers.guidance import (FollowerPlanner, FollowerSettings, LeaderPlanner,
@@ -208,11 +210,18 @@ def make_agent(vessel_id: str, controller: str | Any, params: FossenParams,
             raise ValueError("make_agent: role 'leader' needs a route")
         if isinstance(route, Mapping):
             route = Route(**route)
-        guidance = LeaderPlanner(route, _settings(LeaderSettings, leader_settings))
+        guidance = LeaderPlanner(route, _settings(LeaderSettings, leader_settings), fleets=fleets,
+                                 vessel_id=vessel_id)
     elif role == "follower":
         if not leader_id:
             raise ValueError("make_agent: role 'follower' needs leader_id")
-        guidance = FollowerPlanner(leader_id, _settings(FollowerSettings, follower_settings))
+        fs = dict(follower_settings) if isinstance(follower_settings, Mapping) else follower_settings
+        if isinstance(fs, dict) and "slot_clearance" not in fs:
+            # slots the local planner can follow exactly: its vessel separation + its margin
+            lps = _settings(LocalPlannerSettings, local_planner_settings)
+            fs["slot_clearance"] = float(lps.d_safe_vessel) + float(lps.margin)
+        guidance = FollowerPlanner(leader_id, _settings(FollowerSettings, fs), fleets=fleets,
+                                   vessel_id=vessel_id)
     else:
         raise ValueError(f"make_agent: role = {role!r}: allowed roles are ['follower', 'leader']")
     ast = _settings(AgentSettings, agent_settings)

@@ -37,6 +37,41 @@ Design choices where the paper is silent (all documented settings):
   predicted point (or the newest pose). So after a long loss of the leader's messages the
   follower's reference stops and the follower waits (logged by the runner as
   "messages_stale"), and resumes when messages return.
+
+Extension for slowing, stopping and reversing leaders (``spacing = "safe"``; ``"time"`` is
+eq. (14)-(16) exactly and stays selectable). A time headway degenerates when the leader
+slows down: at speed v the slot is v t1j behind the leader, and when the leader stops every
+slot slides onto the leader's final pose (plus its offset), so followers with the same
+offset converge on each other and on the leader. The extension measures the headway along
+the leader's *track* (its pose history, then its shared predictions, as a polyline with a
+signed arc length sigma: a step with a backward component, dp . [cos psi, sin psi] < 0,
+counts negative, so a reversing leader retraces its track instead of running it up):
+
+    gap_j(k+i)   = max( sigma1(k+i) - sigma1(a),  g_j ),   g_j = max(t1j v_s, g_min)   (14')
+    p~j(k+i)     = track(sigma1(k+i) - gap_j(k+i)) + R2(psi_track) [0, y1j]            (16')
+
+with sigma1(k+i) the leader's arc at k+i and sigma1(a) its arc at the paper's a = k + i -
+n1j. While the leader has sailed at least t1j v_s in the last t1j seconds (mean speed >=
+v_s = ``min_speed``) the first term wins and (16') *is* (16) (the same pose, computed by
+the same interpolation); below it the headway becomes the distance g_j: the formation
+keeps the geometry it has at speed v_s instead of collapsing. ``track(s)`` is the point of
+the most recent track segment that contains arc s (linear in position and heading), and
+behind the oldest known pose the track continues straight back along its heading (a
+follower starting in its slot behind a leader at rest has a slot there).
+
+Then each slot is kept ``slot_clearance`` from the predicted positions (at the same time
+step) of every vessel this follower *yields to*, by sliding it back along the track in
+steps of ``slide_step`` (at most ``max_slide``; if no clear point is found the farthest one
+is kept and ``status`` says "slot_blocked"). Yield rules (for any two followers exactly one
+yields, so two never push each other's slots; a cycle needs three followers abreast within
+two bands and is not excluded): a follower yields to its own leader; to a follower of the same
+fleet whose position projects ahead of its own on the leader's track by more than
+``yield_band`` (abreast, within the band: the smaller name goes first); to the vessels of
+another fleet whose leader's name sorts before its own
+leader's (fleet priority); and to every vessel it has no fleet information about. Vessels
+it does not yield to are left to the local planner (they yield to it). ``status`` is
+"distance_headway" on steps where (14') is in distance mode and "slot_slid" where a slot
+slid back.
 """
 
 from __future__ import annotations
@@ -48,6 +83,7 @@ from collections import deque
 import numpy as np
 
 from controllers.guidance._util import check_bool, check_choice, coerce_float, unwrap_near
+from controllers.protocol import resample_prediction
 
 
 @dataclasses.dataclass(frozen=True)
@@ -73,6 +109,44 @@ class FollowerSettings:
     (last prediction, or last pose when predictions are stale); then the leader is held, s (>= 0)."""
     history_length: float = 120.0
     """Seconds of leader pose history kept (> headway + 1 s)."""
+    spacing: str = "safe"
+    """"safe" (default): the extension of the module docstring (distance headway below
+    ``min_speed``, slots kept clear of the vessels yielded to). "time": eq. (14)-(16) as
+    published."""
+    min_speed: float = 0.3
+    """"safe": leader speed v_s, m/s (> 0), below which the headway t1j becomes the distance
+    t1j v_s along the leader's track (eq. 14'). The scenario builder (testbed/sim/build.py)
+    sets it to the route speed of the follower's leader unless the scenario gives it, so a
+    slowing leader leaves the formation in its cruise geometry."""
+    min_gap: float = 0.0
+    """"safe": smallest along-track gap behind the leader g_min, m (>= 0); e.g. for headway 0."""
+    slot_clearance: float = 1.9
+    """"safe": distance a slot keeps from the predicted positions of the vessels this follower
+    yields to, m (>= 0; 0 = no sliding). The scenario builder sets it to d_safe + the local
+    planner's margin unless the scenario gives it: a slot is then a reference the local
+    planner can follow exactly, and slots of a formation spaced wider than that never slide
+    at cruise (measured: with 2.5 m, slots 2.2 m apart slid at every step, and the jitter of
+    the references fed the FL-MPC followers' tracking errors)."""
+    max_slide: float = 40.0
+    """"safe": farthest a slot slides back along the track, m (> 0)."""
+    slide_step: float = 0.25
+    """"safe": resolution of the slide, m (> 0)."""
+    yield_band: float = 1.0
+    """"safe": two followers of a fleet whose arcs on the track differ by at most this are
+    abreast, and the smaller name goes first (a pair swapping offsets at the same headway
+    keeps one order instead of flipping it with every jostle), m (>= 0)."""
+    offset_heading: str = "leader"
+    """"safe": direction the offset y1j is taken from and the slot's heading: "leader" (default:
+    the leader's heading psi1(a) as eq. 16, interpolated along the track in distance mode) or
+    "track" (the course of the leader's track at the slot, a central difference over
+    +-``course_half_width`` of arc). They coincide while the leader sails along its heading;
+    "track" keeps the slots on the path when the leader's heading oscillates (FL-MPC on the
+    field plant swings by up to 0.8 rad, which swings an offset of 2 m by 1.4 m). Measured on
+    the field plant, 300 s: E3 min separation 2.77 m (track) / 2.52 m (leader), S3 1.75 / 1.42 m
+    but S3's clearance to the moored boat 0.69 / 1.18 m; not the default for want of a clear
+    gain."""
+    course_half_width: float = 0.5
+    """"safe", offset_heading "track": half-width of the course's central difference, m (> 0)."""
 
     def __post_init__(self) -> None:
         coerce_float(self, "headway", 0.0, 600.0)
@@ -84,6 +158,15 @@ class FollowerSettings:
         coerce_float(self, "max_prediction_age", 0.0, None, lo_open=True)
         coerce_float(self, "max_extrapolation", 0.0, 600.0)
         coerce_float(self, "history_length", self.headway + 1.0, None)
+        check_choice(self, "spacing", ("time", "safe"))
+        coerce_float(self, "min_speed", 0.0, 10.0, lo_open=True)
+        coerce_float(self, "min_gap", 0.0, 100.0)
+        coerce_float(self, "slot_clearance", 0.0, 100.0)
+        coerce_float(self, "max_slide", 0.0, 1000.0, lo_open=True)
+        coerce_float(self, "slide_step", 0.0, 10.0, lo_open=True)
+        coerce_float(self, "yield_band", 0.0, 100.0)
+        check_choice(self, "offset_heading", ("track", "leader"))
+        coerce_float(self, "course_half_width", 0.0, 50.0, lo_open=True)
 
 
 def _toward(cur: float, target: float, max_step: np.ndarray | float) -> np.ndarray:
@@ -94,9 +177,14 @@ def _toward(cur: float, target: float, max_step: np.ndarray | float) -> np.ndarr
 class FollowerPlanner:
     """Global reference of a follower from the leader's shared history and predictions."""
 
-    def __init__(self, leader_id: str, settings: FollowerSettings | None = None) -> None:
+    def __init__(self, leader_id: str, settings: FollowerSettings | None = None,
+                 fleets: dict | None = None, vessel_id: str | None = None) -> None:
         self.leader_id = leader_id
         self.settings = settings or FollowerSettings()
+        self.fleets = dict(fleets or {})
+        """vessel -> the leader of its fleet (a leader maps to itself), for the yield rules of
+        ``spacing = "safe"``; vessels not in it are yielded to."""
+        self.vessel_id = vessel_id
         self.reset()
 
     def reset(self) -> None:
@@ -111,6 +199,7 @@ class FollowerPlanner:
         self.headway_target = st.headway
         self.offset_target = st.offset
         self._t_last: float | None = None
+        self._others: dict = {}
         self.status = "no_leader"
 
     # --- inputs ---------------------------------------------------------------------------
@@ -126,7 +215,15 @@ class FollowerPlanner:
             self.offset_target = float(offset)
 
     def update(self, messages) -> None:
-        """Store the leader's pose (at its stamp) and predictions from received messages."""
+        """Store the leader's pose (at its stamp) and predictions from received messages (and,
+        for ``spacing = "safe"``, the newest message of every other vessel)."""
+        if self.settings.spacing == "safe":
+            for m in messages:
+                if m.vessel_id in (self.leader_id, self.vessel_id):
+                    continue
+                old = self._others.get(m.vessel_id)
+                if old is None or m.stamp >= old.stamp:
+                    self._others[m.vessel_id] = m
         for m in sorted((m for m in messages if m.vessel_id == self.leader_id), key=lambda m: m.stamp):
             pose = np.asarray(m.pose, dtype=float).copy()
             if pose.shape != (3,) or not np.all(np.isfinite(pose)):
@@ -216,7 +313,192 @@ class FollowerPlanner:
         tau = t + i * ts - h
         self.status = "ok" if tau[0] >= self._stamps[0] - 1e-9 else "short_history"
         lp = self.leader_pose(tau, t)
+        if st.spacing == "safe":
+            lp = self._safe_slots(t, eta, ts, i, tau, h, y, lp)
         c, s = np.cos(lp[:, 2]), np.sin(lp[:, 2])
         ref = np.column_stack([lp[:, 0] - s * y, lp[:, 1] + c * y, lp[:, 2]])
         ref[:, 2] = unwrap_near(ref[:, 2], 0.0)
         return ref
+
+    # --- the extension (spacing = "safe", module docstring) -------------------------------
+    def _track(self, t: float, t_end: float, ts: float):
+        """Knots of the leader's track: times T, poses X (heading continuous), signed arc sig."""
+        S = np.fromiter(self._stamps, float, len(self._stamps))
+        P = np.array(self._poses)
+        n_f = int(math.floor((t_end - t) / ts + 1e-9)) + 1
+        tf = t + ts * np.arange(n_f)
+        tf = tf[tf > S[-1] + 1e-9]
+        if len(tf):
+            T = np.concatenate([S, tf])
+            X = np.vstack([P, self.leader_pose(tf, t)])
+        else:
+            T, X = S, P
+        dp = np.diff(X[:, :2], axis=0)
+        L = np.hypot(dp[:, 0], dp[:, 1])
+        pm = 0.5 * (X[:-1, 2] + X[1:, 2])
+        fwd = dp[:, 0] * np.cos(pm) + dp[:, 1] * np.sin(pm)
+        sig = np.concatenate([[0.0], np.cumsum(np.where(fwd < 0.0, -L, L))])
+        return T, X, sig
+
+    @staticmethod
+    def _track_points(X, sig, k_now, s_q) -> np.ndarray:
+        """Poses [x, y, psi] of the track at arcs s_q: from the most recent segment (ending at
+        or before knot k_now, an int or one per query) containing each; behind the smallest arc
+        reached by then, straight back along the heading of the knot where it is reached;
+        ahead of the largest, that knot."""
+        s_q = np.atleast_1d(np.asarray(s_q, dtype=float))
+        k = np.broadcast_to(np.asarray(k_now, dtype=int), s_q.shape)
+        out = np.empty((len(s_q), 3))
+        kmax = int(k.max()) if len(k) else 0
+        if kmax >= 1:
+            a, b = sig[:kmax], sig[1:kmax + 1]
+            lo, hi = np.minimum(a, b), np.maximum(a, b)
+            inside = ((s_q[:, None] >= lo[None, :] - 1e-12) & (s_q[:, None] <= hi[None, :] + 1e-12)
+                      & (np.arange(kmax)[None, :] < k[:, None]))
+            has = inside.any(axis=1)
+            seg = kmax - 1 - np.argmax(inside[:, ::-1], axis=1)
+        else:
+            has = np.zeros(len(s_q), dtype=bool)
+            seg = np.zeros(len(s_q), dtype=int)
+        if has.any():
+            j = seg[has]
+            den = sig[j + 1] - sig[j]
+            safe = np.abs(den) > 1e-12
+            f = np.where(safe, (s_q[has] - sig[j]) / np.where(safe, den, 1.0), 1.0)
+            out[has] = X[j] + f[:, None] * (X[j + 1] - X[j])
+        if (~has).any():
+            idx = np.arange(len(sig))
+            # latest knot holding the smallest (largest) arc up to each knot
+            kmin = np.maximum.accumulate(np.where(sig == np.minimum.accumulate(sig), idx, 0))
+            khi = np.maximum.accumulate(np.where(sig == np.maximum.accumulate(sig), idx, 0))
+            q = np.nonzero(~has)[0]
+            km, kh = kmin[k[q]], khi[k[q]]
+            ahead = s_q[q] > sig[kh]
+            back = sig[km] - s_q[q]
+            psi0 = X[km, 2]
+            pts = np.column_stack([X[km, 0] - back * np.cos(psi0), X[km, 1] - back * np.sin(psi0), psi0])
+            out[q] = np.where(ahead[:, None], X[kh], pts)
+        return out
+
+    def _course(self, X, sig, k_now, s_q, psi_near) -> np.ndarray:
+        """Course [rad] of the track at arcs s_q (central difference over +-course_half_width),
+        continuous near psi_near; the heading psi_near where the track does not move."""
+        hw = self.settings.course_half_width
+        s_q = np.atleast_1d(np.asarray(s_q, dtype=float))
+        k = np.broadcast_to(np.asarray(k_now, dtype=int), s_q.shape)
+        a = self._track_points(X, sig, k, s_q - hw)
+        b = self._track_points(X, sig, k, s_q + hw)
+        d = b[:, :2] - a[:, :2]
+        psi_near = np.broadcast_to(np.asarray(psi_near, dtype=float), s_q.shape)
+        moved = np.hypot(d[:, 0], d[:, 1]) > 1e-6
+        c = np.where(moved, np.arctan2(d[:, 1], d[:, 0]), psi_near)
+        return psi_near + np.remainder(c - psi_near + np.pi, 2 * np.pi) - np.pi
+
+    @staticmethod
+    def _progress(X, sig, k_now: int, p) -> np.ndarray:
+        """Arcs of the points of the track (up to knot k_now) nearest to positions p (M, 2); the
+        track continues straight back behind its first knot (negative arcs), as the slots do."""
+        p = np.atleast_2d(np.asarray(p, dtype=float))[:, :2]
+        c0, s0 = math.cos(X[0, 2]), math.sin(X[0, 2])
+        back = -((p[:, 0] - X[0, 0]) * c0 + (p[:, 1] - X[0, 1]) * s0)
+        foot_b = X[0, :2][None, :] - back[:, None] * np.array([c0, s0])[None, :]
+        d_back = np.where(back > 0, np.hypot(foot_b[:, 0] - p[:, 0], foot_b[:, 1] - p[:, 1]), np.inf)
+        s_back = sig[0] - back
+        A, B = X[:k_now, :2], X[1:k_now + 1, :2]
+        if len(A) == 0:
+            return np.where(back > 0, s_back, sig[0])
+        d = B - A
+        L2 = np.einsum("ij,ij->i", d, d)
+        rel = p[:, None, :] - A[None, :, :]                               # (M, S, 2)
+        f = np.clip(np.einsum("msj,sj->ms", rel, d) / np.where(L2 > 0, L2, 1.0)[None, :], 0.0, 1.0)
+        foot = A[None, :, :] + f[:, :, None] * d[None, :, :]
+        dist = np.hypot(foot[..., 0] - p[:, None, 0], foot[..., 1] - p[:, None, 1])
+        j = np.argmin(dist, axis=1)
+        m = np.arange(len(p))
+        s_track = sig[j] + f[m, j] * (sig[j + 1] - sig[j])
+        return np.where(d_back < dist[m, j] - 1e-9, s_back, s_track)
+
+    def yields_to(self, other: str, s_other: float, s_self: float) -> bool:
+        """The yield rule of ``spacing = "safe"`` (module docstring): True when this follower
+        keeps its slot clear of vessel ``other`` (s_*: their arcs on the leader's track)."""
+        mine = self.leader_id
+        if other == mine:
+            return True
+        fleet = self.fleets.get(other)
+        if fleet is None:
+            return True                       # no fleet information: yield
+        if fleet == mine:                     # same fleet: the one ahead on the track goes first
+            if abs(s_other - s_self) > self.settings.yield_band:
+                return s_other > s_self
+            return other < (self.vessel_id or "")    # abreast (within the band): by name
+        return fleet < mine                   # another fleet: fleet priority by leader name
+
+    def _safe_slots(self, t, eta, ts, i, tau, h, y, lp):
+        """Leader poses of eq. (16') at the rows (module docstring), in place of those of (16)."""
+        st = self.settings
+        H = len(i) - 1
+        T, X, sig = self._track(t, t + H * ts, ts)
+        t_rows = t + i * ts
+        s_now = np.interp(t_rows, T, sig)
+        s_tau = np.interp(tau, T, sig)
+        g = np.maximum(np.asarray(h, dtype=float) * st.min_speed, st.min_gap) * np.ones(len(i))
+        gap_t = s_now - s_tau
+        dist_mode = gap_t < g - 1e-9
+        gap = np.where(dist_mode, g, gap_t)
+        out = lp.copy()
+        k_rows = np.minimum(np.searchsorted(T, t_rows - 1e-9), len(T) - 1)
+        if dist_mode.any():
+            r = np.nonzero(dist_mode)[0]
+            out[r] = self._track_points(X, sig, k_rows[r], s_now[r] - gap[r])
+        status = "distance_headway" if dist_mode.any() else None
+        track = st.offset_heading == "track"
+        if track:
+            out[:, 2] = self._course(X, sig, k_rows, s_now - gap, out[:, 2])
+        if st.slot_clearance > 0 and self._others:
+            k0 = int(k_rows[0])
+            s_self = float(self._progress(X, sig, k0, eta)[0]) if eta is not None else float(s_now[0] - gap[0])
+            # the slots (before any slide): vessels whose last pose is farther from all of them
+            # than slot_clearance + 2 m/s x (horizon + message age) cannot reach them
+            c_, s_ = np.cos(out[:, 2]), np.sin(out[:, 2])
+            slots = np.column_stack([out[:, 0] - s_ * y, out[:, 1] + c_ * y])
+            lo_b, hi_b = slots.min(axis=0), slots.max(axis=0)
+            ids, preds = [], []
+            for vid, m in sorted(self._others.items()):
+                reach = st.slot_clearance + 2.0 * (H * ts + max(t - m.stamp, 0.0))
+                gap_b = np.maximum(np.maximum(lo_b - m.pose[:2], m.pose[:2] - hi_b), 0.0)
+                if math.hypot(gap_b[0], gap_b[1]) > reach:
+                    continue
+                pred = resample_prediction(m, t, H, ts, t - m.stamp <= st.max_prediction_age + 1e-9)
+                if np.all(np.isfinite(pred)):
+                    ids.append(vid)
+                    preds.append(pred)
+            obs = []
+            if preds:
+                prog = self._progress(X, sig, k0, np.array([q[0] for q in preds]))
+                obs = [q for vid, q, s_o in zip(ids, preds, prog) if self.yields_to(vid, float(s_o), s_self)]
+            # the leader itself: its predicted positions on this grid
+            lead_now = self.leader_pose(t_rows, t)[:, :2]
+            obs.append(lead_now)
+            O = np.stack(obs, axis=1)                         # (H+1, n, 2)
+            n_step = max(int(math.floor(st.max_slide / st.slide_step + 1e-9)), 1)
+            for r in range(len(i)):
+                c, s_ = math.cos(out[r, 2]), math.sin(out[r, 2])
+                pt = np.array([out[r, 0] - s_ * y[r], out[r, 1] + c * y[r]])
+                if np.min(np.hypot(O[r, :, 0] - pt[0], O[r, :, 1] - pt[1])) >= st.slot_clearance:
+                    continue
+                cand_s = s_now[r] - gap[r] - st.slide_step * np.arange(1, n_step + 1)
+                cand = self._track_points(X, sig, int(k_rows[r]), cand_s)
+                if track:
+                    cand[:, 2] = self._course(X, sig, int(k_rows[r]), cand_s, cand[:, 2])
+                cc, ss = np.cos(cand[:, 2]), np.sin(cand[:, 2])
+                pts = np.column_stack([cand[:, 0] - ss * y[r], cand[:, 1] + cc * y[r]])
+                d = np.min(np.linalg.norm(pts[:, None, :] - O[r][None, :, :], axis=2), axis=1)
+                ok = np.nonzero(d >= st.slot_clearance)[0]
+                out[r] = cand[ok[0]] if len(ok) else cand[-1]
+                if not len(ok):
+                    status = "slot_blocked"
+                elif status != "slot_blocked":
+                    status = "slot_slid"
+        if status is not None and self.status == "ok":
+            self.status = status
+        return out
