@@ -75,9 +75,12 @@ def test_new_scenarios_short_runs_are_safe(name):
     assert "time_below_d_safe_s" in k and isinstance(k["fallbacks_by_kind"], dict)
 
 
-def test_paper_form_reproduces_the_pre_issue_baselines(tmp_path):
+def test_paper_form_reproduces_its_pinned_baselines(tmp_path):
     """S1-S6 with the paper's eq. (14)-(16) and the old fallback chain reproduce the KPIs (and
-    positions) of the baselines committed before issue 18, within the regression tolerances."""
+    positions) of scenarios/regression/paper_form/baselines, within the regression tolerances
+    (bit for bit in fact). Those were copies of the baselines before issue 18 (the new
+    guidance changed nothing in the paper's form); issue 14's PI fix and soft allocation
+    regenerated them (set.yaml says which entries and why)."""
     from testbed.regression.regress import regress
     from testbed import resources
 

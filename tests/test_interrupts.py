@@ -23,17 +23,33 @@ def _wait_for(path: Path, proc, timeout: float = 240) -> None:
 
 
 def test_ctrl_c_stops_reproduce_without_a_report(tmp_path):
+    """Ctrl-C while the matrix's runs are on the sweep engine: exit 130, no report and no
+    results from a partial matrix, and no run recorded as finished (a rerun resumes)."""
+    import sqlite3
+    import time
+
     out = tmp_path / "rep"
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     proc = subprocess.Popen([sys.executable, "-m", "testbed", "reproduce", "--only", "S1,S2", "--duration", "600",
-                             "--out", str(out)], env=env, cwd=tmp_path, start_new_session=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    _wait_for(out / "S1" / "run.mcap", proc)
+                             "--seeds", "1", "--workers", "1", "--out", str(out)], env=env, cwd=tmp_path,
+                            start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    log, t0 = out / "sweep" / "sweep.log", time.monotonic()
+    while not (log.is_file() and "running" in log.read_text()):      # the runs are handed out
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() - t0 < 240, f"{log}: the sweep never started"
+        time.sleep(0.2)
+    time.sleep(2.0)                                   # a 600 s run is in flight now
     os.killpg(proc.pid, signal.SIGINT)
-    stdout, _ = proc.communicate(timeout=60)       # the old code went on to run S2 (600 s)
-    assert proc.returncode == 130
-    assert "S1: interrupted; stopping (no report written)" in stdout
-    assert not (out / "S2").exists() and not (out / "report.md").exists() and not (out / "results.json").exists()
+    stdout, stderr = proc.communicate(timeout=60)     # the old code went on to run S2 (600 s)
+    assert proc.returncode == 130, stderr
+    assert "Traceback" not in stderr, stderr
+    assert not (out / "report.md").exists() and not (out / "results.json").exists()
+    con = sqlite3.connect(out / "sweep" / "records.sqlite")
+    try:
+        done = con.execute("select count(*) from records where status = 'ok'").fetchone()[0]
+    finally:
+        con.close()
+    assert done == 0
 
 
 _REGRESS = """

@@ -1,14 +1,17 @@
 # The paper's form of the guidance, pinned: S1-S6 as in ../set.yaml, with the follower
 # planner's eq. (14)-(16) as published (guidance.follower.spacing=time) and the local
 # planner's fallback chain as it was before issue 18 (guidance.local_planner.fallback=
-# previous_slow). The baselines in paper_form/baselines/ are copies of ../baselines/S1-S6.json
-# as committed before issue 18 (eaf8a0c; only their "overrides" and "notes" fields edited),
-# so this set checks that the paper's form still reproduces those KPIs within the regression
-# tolerances (tests/test_formations.py runs it; by hand:
+# previous_slow). History of paper_form/baselines/:
+# - issue 18: copies of ../baselines/S1-S6.json as committed before it (eaf8a0c; only their
+#   "overrides" and "notes" edited). The paper's form reproduced them bit for bit, so the new
+#   guidance left the paper's form unchanged.
+# - issue 14: regenerated for S1, S3, S4, S6 (the PI position loop fix, FL-MPC's soft
+#   predictive allocation); S2 and S5 (NMPC) are identical and were kept.
+# tests/test_formations.py runs it; by hand:
 #   python -c "from testbed.regression.regress import regress; from pathlib import Path as P;
 #   d = P('scenarios/regression/paper_form'); raise SystemExit(regress(set_file=d/'set.yaml',
 #   baseline_dir=d/'baselines', out_dir=P('/tmp/paper_form')).exit_code)")
-# Do not regenerate these baselines with the new default guidance: they are the paper's.
+# Do not regenerate these baselines for a change of the default guidance: they are the paper's.
 defaults:
   overrides: [timing.duration=60, timing.kpi_warmup=10, guidance.follower.spacing=time,
               guidance.local_planner.fallback=previous_slow]
