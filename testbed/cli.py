@@ -224,6 +224,19 @@ def _in_file(path: Path, what: str) -> Path:
     return path
 
 
+def _sweep_log_lines() -> None:
+    """The sweep engine's progress lines on stderr (logger ``testbed``), not other libraries' logs."""
+    import logging
+
+    lg = logging.getLogger("testbed")
+    if not lg.handlers:
+        h = logging.StreamHandler()
+        h.setFormatter(logging.Formatter("%(message)s"))
+        lg.addHandler(h)
+        lg.setLevel(logging.INFO)
+        lg.propagate = False                 # once, even where a library gave the root logger a handler
+
+
 def _write_json_atomic(obj: dict, path: Path) -> None:
     _write_text_atomic(json.dumps(obj, indent=2), path)
 
@@ -506,6 +519,8 @@ def run(scenario: str = typer.Argument(..., help="Registry name (testbed list) o
         seed: Optional[int] = typer.Option(None, "--seed", help="Override the scenario seed."),
         set_: list[str] = typer.Option([], "--set", help="dotted.key=value override (repeatable)."),
         video: bool = typer.Option(False, "--video", help="Render video.mp4 at the end."),
+        tuned: bool = typer.Option(False, "--tuned", help="Every vessel sails its controller's tuned settings "
+                                   "(scenarios/tuned/<controller>.yaml, written by testbed tune)."),
         live: bool = typer.Option(False, "--live", help="Stream the run to the Foxglove app over a WebSocket "
                                                        "server (same topics as run.mcap, which is still written)."),
         host: str = typer.Option("127.0.0.1", "--host", help="With --live: interface to listen on (default "
@@ -520,6 +535,13 @@ def run(scenario: str = typer.Argument(..., help="Registry name (testbed list) o
         _fail("--pace, --host and --port apply only with --live")
     if out is not None:
         _out_dir(out)
+    if tuned:
+        from testbed.studies.tune import tuned_overrides
+
+        extra, missing = tuned_overrides(scenario, list(set_) + ([f"seed={seed}"] if seed is not None else []))
+        if missing:
+            typer.echo(f"--tuned: no tuned settings for {', '.join(missing)} (testbed tune ...): hand-set")
+        set_ = extra + list(set_)      # the user's --set wins over the tuned settings
     sc, text = _load_scenario(scenario, seed, set_)
     out_dir = _out_dir(out or Path("runs") / sc.name)
     observers, server = [], None
@@ -656,11 +678,20 @@ def reproduce(out: Path = typer.Option(Path("out/reproduce"), "--out", help="Out
                                                  autocompletion=_complete_words(TEST_MATRIX),
                                                  help="Comma-separated subset of S1-S6, E2-E6, e.g. S1,S2."),
               duration: Optional[float] = typer.Option(None, "--duration", help="Override every test's duration, s."),
-              video: bool = typer.Option(False, "--video", help="Also render a video per test (640x360, 8x).")) -> None:
-    """Run S1-S6 and E2-E6 and write report.md beside the paper's numbers (a still per test)."""
-    from testbed.progress import Progress
-    from testbed.reports.reproduce import E_TESTS, S_TESTS, reproduce as run_all
+              video: bool = typer.Option(False, "--video", help="Also render a video per test (640x360, 8x)."),
+              seeds: Optional[int] = typer.Option(None, "--seeds", help="Replicates per test and variant (default 5; --quick 2)."),
+              quick: bool = typer.Option(False, "--quick", help="A first look: 2 replicates instead of 5."),
+              workers: Optional[int] = typer.Option(None, "--workers", help="Worker processes (default: CPU count)."),
+              tuned_dir: Optional[Path] = typer.Option(None, "--tuned-dir", help="Tuned settings (default scenarios/tuned).")) -> None:
+    """Run S1-S6 and E2-E6 over replicates, hand-set and tuned (resumable), and write report.md:
+    the paper's four figures with intervals, robust statistics, per-claim verdicts, trade-off figure."""
+    from testbed.reports.reproduce import reproduce as run_all
 
+    n = seeds if seeds is not None else (2 if quick else 5)
+    if n < 1:
+        _fail(f"--seeds {n}: must be >= 1")
+    if workers is not None and workers < 1:
+        _fail(f"--workers {workers}: must be >= 1")
     tests = None
     if only is not None:
         tests = [t.strip() for t in only.split(",") if t.strip()]
@@ -668,9 +699,12 @@ def reproduce(out: Path = typer.Option(Path("out/reproduce"), "--out", help="Out
             raise TestbedError(f"--only {only!r}: expected comma-separated test names, e.g. S1,S2")
     if duration is not None and not 0 < duration < float("inf"):
         raise TestbedError(f"--duration {duration}: must be a finite number > 0 s")
+    if tuned_dir is not None and not tuned_dir.is_dir():
+        raise TestbedError(f"--tuned-dir {tuned_dir}: no such folder")
     _out_dir(out)
-    with Progress("reproduce", len(tests or (S_TESTS + E_TESTS)), unit="test") as prog:
-        report = run_all(out, tests, duration, video, echo=prog.write, progress=prog.step)
+    _sweep_log_lines()
+    cmd = "testbed reproduce" + ("" if len(sys.argv) <= 2 else " " + " ".join(sys.argv[2:]))
+    report = run_all(out, tests, duration, video, seeds=n, workers=workers, tuned_dir=tuned_dir, command=cmd)
     typer.echo(f"wrote {report}")
 
 
@@ -794,13 +828,7 @@ def sweep_cmd(study: Path = typer.Argument(..., help="Study YAML (scenarios/stud
     if scheduler is not None and scheduler.strip() and scheduler != "local" and "://" not in scheduler:
         raise TestbedError(f"--scheduler {scheduler!r}: expected 'local' or a scheduler address tcp://host:port")
     _out_dir(out)
-    lg = logging.getLogger("testbed")        # the sweep's progress lines; not other libraries' logs
-    if not lg.handlers:
-        h = logging.StreamHandler()
-        h.setFormatter(logging.Formatter("%(message)s"))
-        lg.addHandler(h)
-        lg.setLevel(logging.INFO)
-        lg.propagate = False                 # once, even where a library gave the root logger a handler
+    _sweep_log_lines()
     res = sweep(study, out, workers=workers, scheduler=scheduler, progress=True, max_runs=max_runs,
                 retry_errors=retry_errors, retry_crashed=retry_crashed)
     if not no_report and res.records:
@@ -877,6 +905,60 @@ def layout_cmd(source: str = typer.Argument("S1", help="A run.mcap, or a scenari
                 ob.close()
     _write_json_atomic(data, out)
     typer.echo(f"wrote {out} ({len(data['configById'])} panels)")
+
+
+@app.command("tune")
+def tune_cmd(controller: str = typer.Argument(..., help="Controller to tune: pi, nmpc or flmpc (the spec's controllers)."),
+             budget: Optional[int] = typer.Option(None, "--budget", help="Runs for this controller (default: the spec's, 120); the same for every controller."),
+             out: Path = typer.Option(Path("out/tune"), "--out", help="Output root: sweep/ (records, shared by every controller), <controller>/ (rounds, tune.json, report.md)."),
+             spec: Optional[Path] = typer.Option(None, "--spec", help="Tuning spec (default scenarios/tuning/tune.yaml)."),
+             workers: Optional[int] = typer.Option(None, "--workers", help="Worker processes (default: CPU count)."),
+             scheduler: Optional[str] = typer.Option(None, "--scheduler", callback=_check_scheduler,
+                                                     help="Dask: local | tcp://HOST:PORT (default: a process pool)."),
+             seeds: Optional[str] = typer.Option(None, "--seeds", help="Comma-separated seeds per scenario (default: each scenario's own)."),
+             duration: Optional[float] = typer.Option(None, "--duration", help="Override every tuning run's duration, s (a quick look)."),
+             warmup: Optional[float] = typer.Option(None, "--warmup", help="Override the KPI warm-up, s (default with --duration: min(30, duration / 3))."),
+             tuned_dir: Optional[Path] = typer.Option(None, "--tuned-dir", help="Where <controller>.yaml goes (default scenarios/tuned)."),
+             max_runs: Optional[int] = typer.Option(None, "--max-runs", help="Compute at most N runs now (rerun to resume).")) -> None:
+    """Tune a controller's free parameters (and its allocation's) by the one protocol of
+    scenarios/tuning/tune.yaml: space-filling design + evolution strategy on the sweep engine
+    (resumable: rerun the same command), objective the paper's equally weighted KPIs, constraints
+    min separation >= d_safe and no contact. Writes scenarios/tuned/<controller>.yaml when complete."""
+    from testbed.studies.tune import tune
+
+    try:
+        seed_list = [int(x) for x in seeds.split(",") if x.strip()] if seeds else None
+    except ValueError:
+        _fail(f"--seeds {seeds!r}: expected comma-separated integers")
+    if workers is not None and workers < 1:
+        _fail(f"--workers {workers}: must be >= 1")
+    if budget is not None and budget < 1:
+        _fail(f"--budget {budget}: must be >= 1")
+    if max_runs is not None and max_runs < 0:
+        _fail(f"--max-runs {max_runs}: must be >= 0")
+    for flag, v in (("--duration", duration), ("--warmup", warmup)):
+        if v is not None and not 0 < v < float("inf"):
+            _fail(f"{flag} {v}: must be a finite number > 0 s")
+    _out_dir(out)
+    if tuned_dir is not None:
+        _out_dir(tuned_dir, "--tuned-dir")
+    _sweep_log_lines()
+    cmd = "testbed tune " + " ".join(sys.argv[2:]) if len(sys.argv) > 2 else f"testbed tune {controller}"
+    res = tune(controller, out, spec, budget, workers, scheduler, seed_list,        # TuneError: one line, exit 2
+               duration, warmup, tuned_dir, max_runs, progress=True, echo=typer.echo, command=cmd)
+    if getattr(res, "interrupted", None):
+        typer.echo(f"tune {controller}: interrupted ({res.interrupted}); rerun the same command to resume")
+        raise typer.Exit(INTERRUPTED)
+    b = res.best
+    typer.echo(f"tune {controller}: {len(res.candidates)} candidates, {res.runs_ran} runs computed, "
+               f"{res.runs_skipped} found finished, {res.wall_time_s:.0f} s")
+    if not res.complete:
+        typer.echo(f"tune {controller}: incomplete; rerun the same command to resume")
+        raise typer.Exit(1)
+    d = res.default
+    typer.echo(f"hand-set score {d['score']:.3f} (feasible {d['feasible']}), tuned {b['score']:.3f} "
+               f"({b['label']}, feasible {b['feasible']})")
+    typer.echo(f"wrote {res.tuned_path} and {res.out_dir / 'report.md'}")
 
 
 @app.command()

@@ -232,6 +232,18 @@ cases:
   - {id: bench-live-negative-duration, argv: [bench, live, --duration, "-1"], message: "--duration -1.0: must be a finite number > 0 s"}
   - {id: bench-live-json-folder, argv: [bench, live, --json, "{files}"], message: "is a folder; expected a file name"}
   - {id: bench-live-unknown-scenario, argv: [bench, live, --scenario, S9, --duration, "1", --rounds, "1"], message: "unknown scenario 'S9'"}
+  # ------------------------------------------------------------------ tune
+  - {id: tune-unknown-controller, argv: [tune, foo, --out, "{out}"], message: "no parameters for 'foo'; tunable: flmpc, nmpc, pi"}
+  - {id: tune-binary-spec, argv: [tune, pi, --spec, "{files}/random.bin", --out, "{out}"], message: "binary file (NUL bytes), not text; expected a tuning spec YAML"}
+  - {id: tune-list-spec, argv: [tune, pi, --spec, "{files}/top_list.yaml", --out, "{out}"], message: "expected a mapping at the top level"}
+  - {id: tune-empty-spec, argv: [tune, pi, --spec, "{files}/empty.txt", --out, "{out}"], message: "empty.txt"}
+  - {id: tune-zero-budget, argv: [tune, pi, --budget, "0", --out, "{out}"], message: "--budget 0: must be >= 1"}
+  - {id: tune-bad-seeds, argv: [tune, pi, --seeds, "a,b", --out, "{out}"], message: "--seeds 'a,b': expected comma-separated integers"}
+  - {id: tune-out-is-file, argv: [tune, pi, --out, "{files}/random.bin"], message: "exists and is not a folder"}
+  - {id: tune-bad-scheduler, argv: [tune, pi, --scheduler, "my-laptop", --out, "{out}"], message: "Invalid value for '--scheduler'"}
+  - {id: run-tuned-missing-dir-option, argv: [run, S1, --tuned, --tuned-dir, x, --out, "{out}"], message: "No such option: --tuned-dir"}
+  - {id: reproduce-tuned-dir-missing, argv: [reproduce, --tuned-dir, "{tmp}/nope", --out, "{out}"], message: "--tuned-dir {tmp}/nope: no such folder"}
+  - {id: reproduce-zero-seeds, argv: [reproduce, --seeds, "0", --out, "{out}"], message: "--seeds 0: must be >= 1"}
   # ------------------------------------------------------------------ campaign
   - {id: campaign-zero-variants, argv: [campaign, --out, "{out}", --variants, "0"], message: "--variants 0: must be >= 1"}
   - {id: campaign-binary-spec, argv: [campaign, --out, "{out}", --spec, "{files}/random.bin"], message: "binary file (NUL bytes), not text; expected a campaign YAML"}
