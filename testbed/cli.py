@@ -850,15 +850,12 @@ def export_cmd(mcap: Path = typer.Argument(..., help="A run.mcap written by test
     """Tables of a run log for pandas and MATLAB: per vessel the state, thrust commanded and
     produced, the reference, tracking errors and solver times and status (and the EKF estimate
     with sensors on); the events and the KPIs."""
-    from testbed.logs.export import ExportError, export_run
+    from testbed.logs.export import export_run
 
     if not mcap.is_file():
         _fail(f"{mcap}: {'not a file' if mcap.exists() else 'no such file'}")
-    out_dir = out or mcap.parent / "export"
-    try:
-        files = export_run(mcap, fmt.value, out_dir)
-    except ExportError as exc:
-        _fail(str(exc))
+    out_dir = _out_dir(out or mcap.parent / "export")
+    files = export_run(mcap, fmt.value, out_dir)          # ExportError (a TestbedError): one line, exit 2
     typer.echo(f"wrote {len(files)} file(s) to {out_dir}: {', '.join(f.name for f in files)}")
 
 

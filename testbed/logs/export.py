@@ -39,6 +39,7 @@ from typing import Any
 
 import numpy as np
 
+from testbed.errors import TestbedError
 from testbed.logs.log_reader import RunRecord, read_run
 
 __all__ = ["FORMATS", "ExportError", "run_tables", "export_run", "matlab_name", "flatten"]
@@ -51,7 +52,7 @@ _MATLAB_KEYWORDS = {"break", "case", "catch", "classdef", "continue", "else", "e
                     "switch", "try", "while"}
 
 
-class ExportError(ValueError):
+class ExportError(TestbedError):
     """The log cannot be exported (not a run log, no vessels)."""
 
 
