@@ -16,10 +16,16 @@ PLATFORM_ONLY = "platform-only:"
 @pytest.hookimpl(hookwrapper=True)
 def pytest_runtest_makereport(item, call):
     """A skip is a failure unless its reason starts with "platform-only:" (a test that cannot
-    run on this kind of machine at all); tests/test_suite_policy.py checks the source too."""
+    run on this kind of machine at all), and an xfail (or xpass) is always one: it would hide
+    a failure. tests/test_suite_policy.py checks the source too."""
     outcome = yield
     rep = outcome.get_result()
-    if rep.skipped and not hasattr(rep, "wasxfail"):
+    if hasattr(rep, "wasxfail"):
+        rep.outcome = "failed"
+        rep.longrepr = f"{item.nodeid}: xfail is not allowed (tests/conftest.py): {rep.wasxfail}"
+        del rep.wasxfail
+        return
+    if rep.skipped:
         reason = rep.longrepr[2] if isinstance(rep.longrepr, tuple) else str(rep.longrepr)
         if not reason.removeprefix("Skipped: ").startswith(PLATFORM_ONLY):
             rep.outcome = "failed"

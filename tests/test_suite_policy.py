@@ -98,7 +98,8 @@ def test_the_checks_see_what_they_forbid(tmp_path):
 
 def test_a_skip_at_run_time_fails_unless_platform_only(tmp_path):
     """The conftest hook: a skip that the source check cannot see (a helper that calls
-    pytest.skip, a plugin) still fails the run unless its reason is platform-only."""
+    pytest.skip, a plugin) still fails the run unless its reason is platform-only; an xfail
+    at run time always fails."""
     import shutil
     import subprocess
     import sys
@@ -106,9 +107,11 @@ def test_a_skip_at_run_time_fails_unless_platform_only(tmp_path):
     shutil.copy(TESTS / "conftest.py", tmp_path / "conftest.py")
     (tmp_path / "test_x.py").write_text("import pytest\n\n\ndef _helper():\n    pytest.skip('not today')\n\n\n"
                                         "def test_hidden_skip():\n    _helper()\n\n\n"
-                                        "def test_platform_skip():\n    pytest.skip('platform-only: needs Windows')\n")
+                                        "def test_platform_skip():\n    pytest.skip('platform-only: needs Windows')\n"
+                                        "\n\ndef test_hidden_xfail():\n    pytest.xfail('known bug')\n")
     p = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-rA", str(tmp_path)],
                        capture_output=True, text=True, cwd=tmp_path, timeout=120)
     assert p.returncode == 1, p.stdout
     assert "FAILED" in p.stdout and "test_hidden_skip" in p.stdout and "skipped without" in p.stdout
-    assert "1 failed, 1 skipped" in p.stdout
+    assert "test_hidden_xfail" in p.stdout and "xfail is not allowed" in p.stdout
+    assert "2 failed, 1 skipped" in p.stdout
