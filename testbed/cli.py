@@ -191,6 +191,12 @@ def _fail(msg: str, code: int = 2) -> None:
     raise typer.Exit(code)
 
 
+def _at_least(flag: str, value, lo: int) -> None:
+    """Refuse an integer option below ``lo`` (None: not given)."""
+    if value is not None and value < lo:
+        raise TestbedError(f"{flag} {value}: must be >= {lo}")
+
+
 def _out_dir(path: Path, flag: str = "--out") -> Path:
     """Refuse an output folder that cannot be one (an existing file, below a file, not
     writable) before anything is created."""
@@ -690,8 +696,7 @@ def reproduce(out: Path = typer.Option(Path("out/reproduce"), "--out", help="Out
     n = seeds if seeds is not None else (2 if quick else 5)
     if n < 1:
         _fail(f"--seeds {n}: must be >= 1")
-    if workers is not None and workers < 1:
-        _fail(f"--workers {workers}: must be >= 1")
+    _at_least("--workers", workers, 1)
     tests = None
     if only is not None:
         tests = [t.strip() for t in only.split(",") if t.strip()]
@@ -821,10 +826,8 @@ def sweep_cmd(study: Path = typer.Argument(..., help="Study YAML (scenarios/stud
 
     from testbed.studies.sweep import sweep
 
-    if workers is not None and workers < 1:
-        raise TestbedError(f"--workers {workers}: must be >= 1")
-    if max_runs is not None and max_runs < 0:
-        raise TestbedError(f"--max-runs {max_runs}: must be >= 0")
+    _at_least("--workers", workers, 1)
+    _at_least("--max-runs", max_runs, 0)
     if scheduler is not None and scheduler.strip() and scheduler != "local" and "://" not in scheduler:
         raise TestbedError(f"--scheduler {scheduler!r}: expected 'local' or a scheduler address tcp://host:port")
     _out_dir(out)
@@ -927,12 +930,9 @@ def tune_cmd(controller: str = typer.Argument(..., help="Controller to tune: pi,
         seed_list = [int(x) for x in seeds.split(",") if x.strip()] if seeds else None
     except ValueError:
         _fail(f"--seeds {seeds!r}: expected comma-separated integers")
-    if workers is not None and workers < 1:
-        _fail(f"--workers {workers}: must be >= 1")
-    if budget is not None and budget < 1:
-        _fail(f"--budget {budget}: must be >= 1")
-    if max_runs is not None and max_runs < 0:
-        _fail(f"--max-runs {max_runs}: must be >= 0")
+    _at_least("--workers", workers, 1)
+    _at_least("--budget", budget, 1)
+    _at_least("--max-runs", max_runs, 0)
     for flag, v in (("--duration", duration), ("--warmup", warmup)):
         if v is not None and not 0 < v < float("inf"):
             _fail(f"{flag} {v}: must be a finite number > 0 s")
@@ -943,9 +943,6 @@ def tune_cmd(controller: str = typer.Argument(..., help="Controller to tune: pi,
     cmd = "testbed tune " + " ".join(sys.argv[2:]) if len(sys.argv) > 2 else f"testbed tune {controller}"
     res = tune(controller, out, spec, budget, workers, scheduler, seed_list,        # TuneError: one line, exit 2
                duration, warmup, tuned_dir, max_runs, progress=True, echo=typer.echo, command=cmd)
-    if getattr(res, "interrupted", None):
-        typer.echo(f"tune {controller}: interrupted ({res.interrupted}); rerun the same command to resume")
-        raise typer.Exit(INTERRUPTED)
     b = res.best
     typer.echo(f"tune {controller}: {len(res.candidates)} candidates, {res.runs_ran} runs computed, "
                f"{res.runs_skipped} found finished, {res.wall_time_s:.0f} s")
@@ -1002,12 +999,9 @@ def campaign_cmd(out: Path = typer.Option(..., "--out", help="Output folder (var
         except ValueError:
             _fail(f"--{name} {text!r}: expected MIN-MAX")
 
-    if workers is not None and workers < 1:
-        _fail(f"--workers {workers}: must be >= 1")
-    if max_runs is not None and max_runs < 0:
-        _fail(f"--max-runs {max_runs}: must be >= 0")
-    if variants is not None and variants < 1:
-        _fail(f"--variants {variants}: must be >= 1")
+    _at_least("--workers", workers, 1)
+    _at_least("--max-runs", max_runs, 0)
+    _at_least("--variants", variants, 1)
     _out_dir(out)
     lg = logging.getLogger("testbed")        # the sweep's progress lines; not other libraries' logs
     if not lg.handlers:

@@ -41,21 +41,29 @@ def one_line(text: str) -> str:
     return re.sub(r"\s*[\r\n]+\s*", " ", str(text)).strip()
 
 
-def read_text(path: str | Path, error: type[Exception] = TestbedError, what: str = "") -> str:
-    """The text of a user's input file (UTF-8, a BOM dropped, line ends normalised to \\n).
-
-    Raises ``error`` naming the file for a missing file, a folder, a file that cannot be read
-    and a binary file. ``what`` names the expected kind in the message ("a scenario YAML")."""
+def read_bytes(path: str | Path, error: type[Exception] = TestbedError, what: str = "") -> bytes:
+    """The bytes of a user's input file. Raises ``error`` naming the file for a missing file,
+    a folder and a file that cannot be read. ``what`` names the expected kind in the message
+    ("a scenario YAML")."""
     path = Path(path)
     kind = f"; expected {what}" if what else ""
     try:
-        data = path.read_bytes()
+        return path.read_bytes()
     except FileNotFoundError:
         raise error(f"{path}: no such file{kind}") from None
     except IsADirectoryError:
         raise error(f"{path}: is a folder, not a file{kind}") from None
     except OSError as exc:
         raise error(f"{path}: cannot read: {exc.strerror or exc}") from None
+
+
+def read_text(path: str | Path, error: type[Exception] = TestbedError, what: str = "") -> str:
+    """The text of a user's input file (UTF-8, a BOM dropped, line ends normalised to \\n).
+
+    Raises ``error`` naming the file as :func:`read_bytes` does, and for a binary file."""
+    path = Path(path)
+    kind = f"; expected {what}" if what else ""
+    data = read_bytes(path, error, what)
     if b"\x00" in data:
         raise error(f"{path}: binary file (NUL bytes), not text{kind}")
     try:
@@ -73,13 +81,17 @@ def yaml_problem(exc: Exception) -> str:
     return one_line(f"{where}{problem}")
 
 
-def load_yaml(path: str | Path, error: type[Exception] = TestbedError, what: str = "") -> object:
-    """``yaml.safe_load`` of a user's file through :func:`read_text`; invalid YAML raises
-    ``error`` naming the file, line and column."""
+def parse_yaml(text: str, path: str | Path, error: type[Exception] = TestbedError) -> object:
+    """``yaml.safe_load`` of the text of ``path``; invalid YAML raises ``error`` naming the
+    file, line and column."""
     import yaml
 
-    text = read_text(path, error, what)
     try:
         return yaml.safe_load(text)
     except yaml.YAMLError as exc:
         raise error(f"{path}: not valid YAML: {yaml_problem(exc)}") from None
+
+
+def load_yaml(path: str | Path, error: type[Exception] = TestbedError, what: str = "") -> object:
+    """:func:`parse_yaml` of a user's file read through :func:`read_text`."""
+    return parse_yaml(read_text(path, error, what), path, error)

@@ -34,7 +34,7 @@ from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
 from mcap.records import Attachment, Channel, Chunk, Message, Metadata, Schema
 
-from testbed.errors import TestbedError, one_line
+from testbed.errors import TestbedError, one_line, read_bytes
 
 try:  # both are dependencies of the mcap reader; import lazily so a missing one only hurts
     import zstandard
@@ -247,14 +247,7 @@ def read_run(path: str | Path, *, validate_crcs: bool = True) -> RunRecord:
         the damaged tail of the file).
     """
     path = Path(path)
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise LogError(f"{path}: no such file; expected an MCAP run log") from None
-    except IsADirectoryError:
-        raise LogError(f"{path}: is a folder, not a file; expected an MCAP run log") from None
-    except OSError as exc:
-        raise LogError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    data = read_bytes(path, LogError, "an MCAP run log")
     if not data:
         raise LogError(f"{path}: empty file; expected an MCAP run log")
     if not data.startswith(MAGIC):

@@ -401,7 +401,7 @@ def reproduce(out: Path, tests=None, duration: float | None = None, video: bool 
         raise ValueError(f"seeds = {seeds}: must be >= 1")
     study, index, missing = plan_runs(out, tests, seeds, duration, tuned_dir, variants)
     res = sweep(study, out / "sweep", workers=workers, progress=progress)
-    if getattr(res, "interrupted", None):            # Ctrl-C / SIGTERM: no report from a partial matrix
+    if res.interrupted:                              # Ctrl-C / SIGTERM: no report from a partial matrix
         print(f"reproduce: interrupted ({res.interrupted}); rerun the same command to resume", flush=True)
         raise KeyboardInterrupt(res.interrupted)
     by_label = {r["label"]: r for r in res.records}

@@ -48,7 +48,7 @@ from typing import Any, Literal, Optional, Union
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from testbed.errors import TestbedError, read_text, yaml_problem
+from testbed.errors import TestbedError, parse_yaml, read_text
 
 
 class StudyError(TestbedError):
@@ -333,10 +333,7 @@ def load_study(path: str | Path) -> tuple[StudySpec, str]:
     """(validated study, file text). Raises StudyError naming the file and the field."""
     path = Path(path)
     text = read_text(path, StudyError, "a study YAML")
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise StudyError(f"{path}: not valid YAML: {yaml_problem(exc)}") from None
+    data = parse_yaml(text, path, StudyError)
     if not isinstance(data, dict):
         raise StudyError(f"{path}: expected a mapping at the top level (a study YAML), "
                          f"got {type(data).__name__ if data is not None else 'an empty file'}")

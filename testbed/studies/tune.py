@@ -63,7 +63,7 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from testbed.errors import TestbedError, load_yaml, read_text
+from testbed.errors import TestbedError, load_yaml, parse_yaml, read_text
 
 
 class TuneError(TestbedError):
@@ -350,10 +350,7 @@ def tuned_overrides(scenario: str, overrides: list[str] | None = None,
 def load_spec(path: str | Path) -> tuple[TuneSpec, str]:
     path = Path(path)
     text = read_text(path, TuneError, "a tuning spec YAML")
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise TuneError(f"{path}: not valid YAML: {exc}") from None
+    data = parse_yaml(text, path, TuneError)
     if not isinstance(data, dict):
         raise TuneError(f"{path}: expected a mapping at the top level")
     try:
@@ -553,7 +550,7 @@ def tune(controller: str, out_dir: str | Path, spec_path: str | Path | None = No
             res = sweep(sp, db_dir, workers=workers, scheduler=scheduler, progress=progress, max_runs=cap)
         except StudyError as exc:
             raise TuneError(str(exc)) from None
-        if getattr(res, "interrupted", None):        # Ctrl-C / SIGTERM: stop; a rerun resumes
+        if res.interrupted:                          # Ctrl-C / SIGTERM: stop; a rerun resumes
             raise KeyboardInterrupt(res.interrupted)
         counts["planned"] += res.unique
         counts["ran"] += res.ran
