@@ -338,14 +338,13 @@ STUDY_METRICS = [
 
 
 def write_study(spec: CampaignSpec, variants: list[dict], out_dir: Path) -> Path:
-    """The study the sweep runs: the variants as scenarios, their nominal point only (a
-    parameter at scale 1.0 of an OAT design is not run off-nominal)."""
+    """The study the sweep runs: the variants as scenarios, each with its own controllers and
+    nothing perturbed (design 'cases')."""
     study = {
         "name": spec.name,
         "description": f"testbed campaign {spec.name}: {len(variants)} sampled variants",
         "scenarios": [f"variants/{v['path'].name}" for v in variants],
-        "parameters": [{"name": "d_safe", "target": "guidance.d_safe", "scale": [1.0]}],
-        "design": {"kind": "oat"},
+        "design": {"kind": "cases"},
         "metrics": STUDY_METRICS,
         "thresholds": ["vessel_contacts == 0", "wall_contacts == 0", "obstacle_contacts == 0"],
         "mcap": spec.mcap,
