@@ -256,12 +256,14 @@ class Agent:
             margins = self.neighbour_margins(t)
             keep = [k for k, o in enumerate(others) if np.all(np.isfinite(o))]
             extra = [margins[latest[k].vessel_id] for k in keep]
+            priority_over = getattr(self.guidance, "priority_over", None)
+            prio = None if priority_over is None else [priority_over(latest[k].vessel_id) for k in keep]
             others = [others[k] for k in keep]
             nu = np.asarray(obs.nu, dtype=float)
             c, s = np.cos(eta[2]), np.sin(eta[2])
             v0 = np.array([c * nu[0] - s * nu[1], s * nu[0] + c * nu[1]])   # NED velocity (eq. 2)
             plan = self.local_planner.plan(eta, gref[:Np + 1], ts, others, self.static_points, v0=v0,
-                                           other_margins=extra)
+                                           other_margins=extra, other_priority=prio)
             ref = plan.eta_d
             if N > Np:
                 ref = continue_plan(plan.eta_d, gref, self.local_planner.settings.heading_min_step)

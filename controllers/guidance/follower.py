@@ -464,6 +464,23 @@ class FollowerPlanner:
             return r
         return fleet < mine                   # another fleet: fleet priority by leader name
 
+    def priority_over(self, other: str) -> int:
+        """The yield rule's last decision for the pair: +1 when ``other`` yields to this follower,
+        -1 when this follower yields to it (its own leader, a vessel without fleet information,
+        a fleet sorting before, a same-fleet follower ahead), 0 when undecided (a same-fleet
+        follower not yet ordered, or ``spacing = "time"``, which has no yield rule)."""
+        if other == self.leader_id:
+            return -1
+        if self.settings.spacing != "safe":
+            return 0
+        fleet = self.fleets.get(other)
+        if fleet is None:
+            return -1
+        if fleet == self.leader_id:
+            r = self._order.get(other)
+            return 0 if r is None else (-1 if r else 1)
+        return -1 if fleet < self.leader_id else 1
+
     def _safe_slots(self, t, eta, ts, i, tau, h, y, lp):
         """Leader poses of eq. (16') at the rows (module docstring), in place of those of (16)."""
         st = self.settings

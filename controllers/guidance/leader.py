@@ -221,6 +221,16 @@ class LeaderPlanner:
             return False
         return self.fleets.get(other) == self.vessel_id
 
+    def priority_over(self, other: str) -> int:
+        """+1: ``other`` yields to this leader (a follower of its fleet, or a vessel of a fleet
+        whose leader's name sorts after this one's); -1: this leader gives way to it (another
+        fleet sorting before, or a vessel without fleet information); 0 without a fleet map."""
+        if self.fleets is None or other == self.vessel_id:
+            return 0
+        if self.has_right_of_way_over(other):
+            return 1
+        return -1 if self.gives_way_to(other) else 1
+
     def reset(self) -> None:
         self._others: dict = {}
         self._t_last: float | None = None

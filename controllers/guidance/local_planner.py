@@ -508,7 +508,7 @@ class LocalPlanner:
 
     # --- public ---------------------------------------------------------------------------
     def plan(self, p0, global_ref: np.ndarray, ts: float, others=(), static_points=None,
-             v0=None, other_margins=None) -> LocalPlan:
+             v0=None, other_margins=None, other_priority=None) -> LocalPlan:
         """Plan p(k..k+Np).
 
         p0: measured position (2,) (or a pose; only x, y are used).
@@ -527,6 +527,16 @@ class LocalPlanner:
             where braking would have done; measured on the campaign's formation changes (seed
             0): with the extra in every exit 3 of the first 169 variants touched, with it in
             the MILP only none of those 3 nor of the 6 that touched without it.
+        other_priority: per entry of ``others``, +1 when this vessel has right of way over it
+            (it yields to this one), -1 when this vessel yields to it, 0 (or None for all)
+            when no rule orders the pair. Used only with ``plan_consistency`` c > 0 (settings):
+            this plan is held within c of the previous one while a vessel of priority >= 0 is
+            within reach (``_boxes``), and the MILP keeps c more from every vessel of priority
+            <= 0 (it may move by c since it shared its plan). The vessel with right of way is
+            predictable, the one that yields plans around it with room for that: two plans made
+            at the same instant against each other's shared plans then keep d_safe + margin
+            from each other (plus the current tracking errors, which the neighbour margin
+            carries).
         """
         t0 = time.perf_counter()
         self.last_timing = {}
@@ -536,9 +546,15 @@ class LocalPlanner:
         extra = np.zeros(n_o) if other_margins is None else np.asarray(other_margins, dtype=float).reshape(-1)
         if extra.shape != (n_o,) or not np.all(np.isfinite(extra)) or np.any(extra < 0):
             raise ValueError(f"other_margins: {n_o} finite values >= 0 expected, got {other_margins!r}")
+        prio = np.zeros(n_o, dtype=int) if other_priority is None else \
+            np.sign(np.asarray(other_priority, dtype=float).reshape(-1)).astype(int)
+        if prio.shape != (n_o,):
+            raise ValueError(f"other_priority: {n_o} values in (-1, 0, 1) expected, got {other_priority!r}")
+        if st.plan_consistency > 0:
+            extra = extra + st.plan_consistency * (prio <= 0)
         self._extra = extra
-        self._vessels_near = st.plan_consistency > 0 and self._vessel_within_reach(p0, len(global_ref) - 1,
-                                                                                   ts, others)
+        self._vessels_near = st.plan_consistency > 0 and self._vessel_within_reach(
+            p0, len(global_ref) - 1, ts, others, prio >= 0)
         ref = np.asarray(global_ref, dtype=float)
         N = len(ref) - 1
         p0 = np.asarray(p0, dtype=float)[:2]
@@ -776,13 +792,16 @@ class LocalPlanner:
         """The extra separation of ``others[j]`` in the current plan (``plan``'s other_margins)."""
         return float(self._extra[j]) if j < len(self._extra) else 0.0
 
-    def _vessel_within_reach(self, p0, N: int, ts: float, others) -> bool:
-        """Whether another vessel's prediction comes within the plan's reach + d_safe + margin
-        + its extra + two consistency bounds of p0: only then does ``plan_consistency`` apply."""
+    def _vessel_within_reach(self, p0, N: int, ts: float, others, mask=None) -> bool:
+        """Whether another vessel's prediction (those with ``mask`` True) comes within the plan's
+        reach + d_safe + margin + its extra + two consistency bounds of p0: only then does
+        ``plan_consistency`` apply."""
         st = self.settings
         p0 = np.asarray(p0, dtype=float)[:2]
         reach = st.v_max * ts * max(N, 0) + st.d_safe_vessel + st.margin + 2.0 * st.plan_consistency
         for j, o in enumerate(others):
+            if mask is not None and not mask[j]:
+                continue
             o = np.asarray(o, dtype=float).reshape(-1, 2)[:N + 1]
             if len(o) and np.all(np.isfinite(o)) and np.min(np.linalg.norm(o - p0, axis=1)) < reach + self._extra_of(j):
                 return True
@@ -854,8 +873,9 @@ class LocalPlanner:
         if (mode == "normal" and st.plan_consistency > 0 and prev is not None and len(prev) == N + 1
                 and N >= 2 and self._vessels_near):
             # consistency: rows 1..N-1 within plan_consistency (+ the current deviation from the
-            # previous plan) of the previous plan's rows 2..N, the positions the others were told
-            d = st.plan_consistency + float(np.max(np.abs(p0 - prev[1])))
+            # previous plan) of the previous plan's rows 2..N, the positions the others were told;
+            # a box of half-width d / sqrt(2) per axis, so the Euclidean distance is <= d
+            d = (st.plan_consistency + float(np.hypot(*(p0 - prev[1])))) / math.sqrt(2.0)
             lo2, hi2 = lo.copy(), hi.copy()
             lo2[1:N] = np.maximum(lo[1:N], prev[2:] - d)
             hi2[1:N] = np.minimum(hi[1:N], prev[2:] + d)
