@@ -895,6 +895,13 @@ class LocalPlanner:
         step = np.arange(1, N + 1)
         if static_points is not None and len(static_points):
             P, rad = _split_points(static_points)
+            # the radial prune below, applied once per point with the largest reach R_N and the
+            # largest d a point can have (recovery only lowers it): the points it drops are
+            # dropped at every step, so the pairs are the same, without tiling every point N times
+            far = (np.linalg.norm(P - p0, axis=1) - R[N]
+                   >= (st.d_safe_obstacle + st.margin + rad) / math.cos(math.pi / st.separation_sides) + 1e-9)
+            if far.any():
+                P, rad = P[~far], rad[~far]
             ii = np.repeat(step, len(P))
             qq = np.tile(P, (N, 1))
             items_i.append(ii); items_q.append(qq)
@@ -950,9 +957,6 @@ class LocalPlanner:
             return None, Diagnostics(status="infeasible (separation unreachable)", failed=True), 0, int(len(ii))
         bigM = dd[:, None] - gmin  # > 0 where not always satisfied
         n_pairs = len(ii)
-        cands = self._candidates(p0, ref, ts)
-        # a candidate that satisfies everything (speed, corridor, Euclidean separation) is a
-        # valid plan: returned if the solver runs out of time
         vcap = st.v_max * ts * math.cos(math.pi / st.speed_sides)
         V = _dirs(st.speed_sides)
 
@@ -965,6 +969,16 @@ class LocalPlanner:
                 return False
             return not n_pairs or bool(np.all(np.linalg.norm(c[ii] - qq, axis=1) >= dd - 1e-7))
 
+        # the global reference itself (from the measured position): if it meets every
+        # constraint, its cost is 0, the minimum of (8), so it is the optimum: no solve
+        exact = np.vstack([p0, ref[1:]])
+        if meets_all(exact):
+            self.last_timing["rounds"] = 0
+            return exact, Diagnostics(status="optimal (reference feasible)"), 0, n_pairs
+
+        # a candidate that satisfies everything (speed, corridor, Euclidean separation) is a
+        # valid plan: returned if the solver runs out of time
+        cands = self._candidates(p0, ref, ts)
         valid = next((c for c in cands if meets_all(c)), None)
         # obvious sides: where a candidate clears a pair through direction m*, only m* and its
         # side_window neighbours stay free (a restriction: the plan stays safe)
@@ -986,13 +1000,6 @@ class LocalPlanner:
                 possible[clear] &= keep[clear]
                 fixed |= clear
         pairs = (ii, qq, dd, possible, bigM)
-
-        # the global reference itself (from the measured position): if it meets every
-        # constraint, its cost is 0, the minimum of (8), so it is the optimum: no solve
-        exact = np.vstack([p0, ref[1:]])
-        if meets_all(exact):
-            self.last_timing["rounds"] = 0
-            return exact, Diagnostics(status="optimal (reference feasible)"), 0, n_pairs
 
         # --- lazy constraint generation -----------------------------------------------------
         # Start with the pairs near the reference / the warm-start candidates; solve; add every
