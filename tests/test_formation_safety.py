@@ -431,8 +431,81 @@ def test_plan_consistency_keeps_a_plan_near_the_one_it_shared():
         ref1[:, 1] = 2.0                                           # the reference jumps 2 m sideways
         eta1 = np.r_[first.positions[1], 0.0]
         second = lp.plan(eta1, ref1, TS, other, None)
-        dev = np.max(np.abs(second.positions[1:10] - first.positions[2:11]), axis=1)
+        dev = np.linalg.norm(second.positions[1:10] - first.positions[2:11], axis=1)
         if cons:
             assert np.all(dev <= 0.5 + 1e-9), dev                   # the plan moves at most 0.5 m
         else:
             assert dev.max() > 1.5                                  # it follows the jump
+    # a vessel that yields to the one near (priority -1) is not held: it plans around it
+    lp = LocalPlanner(LocalPlannerSettings(plan_consistency=0.5))
+    first = lp.plan(eta, ref0, TS, other, None, other_priority=[-1])
+    second = lp.plan(np.r_[first.positions[1], 0.0], ref1, TS, other, None, other_priority=[-1])
+    assert np.linalg.norm(second.positions[1:10] - first.positions[2:11], axis=1).max() > 1.5
+
+
+def _crossing(consistency, steps=16):
+    """Two planners on crossing tracks (east along y = 0 at 1 m/s; north along x = 6 from y =
+    -5 at 1 m/s), planning at the same instants, each against the other's previous plan (shifted
+    one step, its last row extrapolated: what the agents share), tracking perfectly. A has right
+    of way (priority +1), B yields (-1). Returns the smallest distance between the two plans made
+    at the same instant (rows 1..N-1) and the statuses."""
+    N = 10
+    st = LocalPlannerSettings(plan_consistency=consistency)
+    A, B = LocalPlanner(st), LocalPlanner(st)
+    pA, pB = np.array([0.0, 0.0]), np.array([6.0, -5.0])
+    vA, vB = np.array([1.0, 0.0]), np.array([0.0, 1.0])
+    t = TS * np.arange(N + 1)
+
+    def ref(p, v):
+        return np.column_stack([p + np.outer(t, v), np.full(N + 1, math.atan2(v[1], v[0]))])
+
+    def shift(m):
+        return np.vstack([m[1:], m[-1] + (m[-1] - m[-2])])
+
+    msgA, msgB = ref(pA, vA)[:, :2], ref(pB, vB)[:, :2]
+    worst, statuses = math.inf, []
+    for k in range(steps):
+        a = A.plan(pA, ref(np.array([0.0, 0.0]) + vA * TS * k, vA), TS, [shift(msgB)], None, other_priority=[1])
+        b = B.plan(pB, ref(np.array([6.0, -5.0]) + vB * TS * k, vB), TS, [shift(msgA)], None, other_priority=[-1])
+        worst = min(worst, float(np.linalg.norm(a.positions[1:N] - b.positions[1:N], axis=1).min()))
+        statuses += [a.diagnostics.status, b.diagnostics.status]
+        msgA, msgB = a.positions, b.positions
+        pA, pB = a.positions[1], b.positions[1]
+    return worst, statuses
+
+
+def test_plan_consistency_with_priority_keeps_simultaneous_plans_apart():
+    """Two planners re-planning at the same instant against each other's shared plans: without
+    consistency both move into the space the other's old plan left (their new plans come within
+    1 m of each other, though each kept d_safe + margin from the other's old plan); with
+    plan_consistency c = 0.5 m, the vessel with right of way stays within c of its shared plan and
+    the one that yields keeps c more, so the new plans keep d_safe + margin (1.9 m) apart."""
+    st = LocalPlannerSettings()
+    worst0, _ = _crossing(0.0)
+    assert worst0 < 1.0, worst0
+    worst, statuses = _crossing(0.5)
+    assert worst >= st.d_safe_vessel + st.margin - 1e-6, (worst, statuses)
+    assert not any(s.startswith(("brake", "evade")) for s in statuses), statuses
+
+
+def test_bearing_frame_holds_a_vessel_at_d_safe_on_a_diagonal():
+    """A vessel on the diagonal of another (stationary, at the origin), 2.05 m from it, with its
+    reference 1.8 m from it (inside d_safe + margin = 1.9 m). In the bearing frame the square's
+    face is across the bearing: the plan stops at 1.9 m, 0.07 m (per axis) short of the
+    reference. In the axes frame the vessel sits at a corner of the square, whose faces are
+    1.9 m out per axis: the plan must keep |dx| or |dy| >= 1.9 m, at least 0.63 m (per axis)
+    from the reference. Both keep the Euclidean 1.9 m at every row (inf-norm objective, so the
+    bearing frame's optimum is unique)."""
+    other = [np.zeros((11, 2))]
+    ref = np.column_stack([np.full((11, 2), 1.8 / math.sqrt(2.0)), np.full(11, math.pi / 4)])
+    p0 = np.array([1.45, 1.45, math.pi / 4])
+    dev = {}
+    for frame in ("axes", "bearing"):
+        lp = LocalPlanner(LocalPlannerSettings(separation_frame=frame, objective_norm="inf"))
+        plan = lp.plan(p0, ref, TS, other, None)
+        assert plan.diagnostics.status == "optimal", (frame, plan.diagnostics.status)
+        d = np.linalg.norm(plan.positions[1:], axis=1)
+        assert d.min() >= 1.9 - 1e-6, (frame, d.min())
+        dev[frame] = float(np.max(np.abs(plan.positions[-1] - ref[-1, :2])))
+    assert dev["bearing"] <= (1.9 - 1.8) / math.sqrt(2.0) + 1e-6, dev
+    assert dev["axes"] >= 1.9 - 1.8 / math.sqrt(2.0) - 1e-6, dev

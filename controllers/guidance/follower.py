@@ -432,16 +432,21 @@ class FollowerPlanner:
         s_track = sig[j] + f[m, j] * (sig[j + 1] - sig[j])
         return np.where(d_back < dist[m, j] - 1e-9, s_back, s_track)
 
-    def _own_position(self, stamp: float, eta) -> np.ndarray:
+    def _own_position(self, stamp: float, eta, own=None) -> np.ndarray:
         """This follower's own position at ``stamp`` (from the positions given to ``reference``,
-        interpolated; the newest one when the stamp is outside them or there are none)."""
+        interpolated; the newest one when the stamp is outside them or there are none).
+        ``own``: (T, P) of those positions as arrays (``_own_arrays``), to reuse over calls."""
         if not self._own:
             return np.asarray(eta, dtype=float)[:2] if eta is not None else np.full(2, np.nan)
-        T = np.fromiter((q[0] for q in self._own), float, len(self._own))
+        T, P = own if own is not None else self._own_arrays()
         if stamp < T[0] - 1e-9 or stamp > T[-1] + 1e-9:
             return (np.asarray(eta, dtype=float)[:2] if eta is not None else self._own[-1][1]).copy()
-        P = np.array([q[1] for q in self._own])
         return np.array([np.interp(stamp, T, P[:, 0]), np.interp(stamp, T, P[:, 1])])
+
+    def _own_arrays(self):
+        """(times (n,), positions (n, 2)) of ``_own``."""
+        return (np.fromiter((q[0] for q in self._own), float, len(self._own)),
+                np.array([q[1] for q in self._own]))
 
     def yields_to(self, other: str, s_other: float, s_self: float) -> bool:
         """The yield rule of ``spacing = "safe"`` (module docstring): True when this follower
@@ -517,7 +522,8 @@ class FollowerPlanner:
             vids = sorted(self._others)
             msgs = [self._others[vid] for vid in vids]
             p_o = np.array([np.asarray(m.pose, dtype=float)[:2] for m in msgs])
-            p_s = np.array([self._own_position(m.stamp, eta) for m in msgs])
+            own = self._own_arrays() if self._own else None
+            p_s = np.array([self._own_position(m.stamp, eta, own) for m in msgs])
             prog = self._progress(X, sig, k0, np.vstack([p_o, p_s]))
             n_m = len(msgs)
             obs = []
@@ -536,11 +542,13 @@ class FollowerPlanner:
             obs.append(lead_now)
             O = np.stack(obs, axis=1)                         # (H+1, n, 2)
             n_step = max(int(math.floor(st.max_slide / st.slide_step + 1e-9)), 1)
-            for r in range(len(i)):
-                c, s_ = math.cos(out[r, 2]), math.sin(out[r, 2])
-                pt = np.array([out[r, 0] - s_ * y[r], out[r, 1] + c * y[r]])
-                if np.min(np.hypot(O[r, :, 0] - pt[0], O[r, :, 1] - pt[1])) >= st.slot_clearance:
-                    continue
+            # the rows' slots (as the row loop computes them), tested at once; only the rows
+            # too close to a vessel slide
+            cs = [(math.cos(a), math.sin(a)) for a in out[:, 2].tolist()]
+            pts0 = np.array([[out[r, 0] - cs[r][1] * y[r], out[r, 1] + cs[r][0] * y[r]] for r in range(len(i))])
+            near = ~(np.min(np.hypot(O[:, :, 0] - pts0[:, 0:1], O[:, :, 1] - pts0[:, 1:2]), axis=1)
+                     >= st.slot_clearance)
+            for r in np.nonzero(near)[0].tolist():
                 cand_s = s_now[r] - gap[r] - st.slide_step * np.arange(1, n_step + 1)
                 cand = self._track_points(X, sig, int(k_rows[r]), cand_s)
                 if track:

@@ -88,9 +88,11 @@ vessel's shared prediction (in the MILP exits plus that vessel's extra margin, `
 other_margins: the agent's measured neighbour margin), d_safe_obstacle + radius for a static point; d_now = the
 distance of that pair at the measured position ("d_now - 0.02" below is max(d_now - 0.02,
 0.05), as in the MILP's recovery rows); "pair" = (step i >= 1, vessel prediction at step i
-or static point). Every exit is checked against every pair in Euclidean distance in
-numpy after it is made (``LocalPlanner.last_check``), and ``Diagnostics.status`` says which
-exit ran, why the ones before it did not, and the smallest clearance the plan keeps.
+or static point). Every exit can be checked against every pair in Euclidean distance in
+numpy (``LocalPlanner.last_check``: the braking exits are checked as they are made, the
+MILP exits on first access, since their lazy rounds already verified every pair), and
+``Diagnostics.status`` says which exit ran, why the ones before it did not, and (braking
+exits) the smallest clearance the plan keeps.
 
 =============  ==============================================================================
 exit           guarantee at every planned step, to every pair
@@ -210,6 +212,12 @@ class LocalPlannerSettings:
     4 (a square, up to sqrt(2) conservative on its diagonals) is the default by measurement:
     on the hard steps of S3 (a follower between the leader and the object) 8 directions took
     150-270 ms per plan and 4 took 15-40 ms, with the margin keeping d_safe in closed loop."""
+    separation_frame: str = "axes"
+    """Orientation of the separation polygon: "axes" (the same K directions for every pair,
+    the first along north) or "bearing" (an extension: for the pairs with another vessel, the
+    first direction is the bearing from its predicted position to the measured position, so
+    the side this vessel is on is a face of the polygon, not a corner; static points keep
+    "axes")."""
     speed_sides: int = 16
     """Sides of the speed polygon inscribed in the v_max circle, in [4, 64]."""
     speed_lower_sides: int = 8
@@ -317,6 +325,7 @@ class LocalPlannerSettings:
         coerce_float(self, "v_min", 0.0, self.v_max, hi_open=True)
         check_choice(self, "objective_norm", ("l1", "inf", "octagon"))
         coerce_int(self, "separation_sides", 4, 32)
+        check_choice(self, "separation_frame", ("axes", "bearing"))
         coerce_int(self, "speed_sides", 4, 64)
         coerce_int(self, "speed_lower_sides", 4, 32)
         coerce_float(self, "time_limit", 0.0, None, lo_open=True)
@@ -427,6 +436,15 @@ def _norm_dirs(name: str) -> np.ndarray:
     return _dirs(8)
 
 
+def _project(a: np.ndarray, S: np.ndarray) -> np.ndarray:
+    """n_m . a per pair and direction: a (pairs, 2) or (2,), S (K, 2) shared or (pairs, K, 2)."""
+    if S.ndim == 2:
+        return a @ S.T if a.ndim == 2 else (a @ S.T)[None, :]
+    if a.ndim == 1:
+        return S[:, :, 0] * a[0] + S[:, :, 1] * a[1]
+    return S[:, :, 0] * a[:, 0:1] + S[:, :, 1] * a[:, 1:2]
+
+
 def _second_diff_norm(pos: np.ndarray, ND: np.ndarray) -> np.ndarray:
     """Polygon norm of p_{i+1} - 2 p_i + p_{i-1}, i = 1..N-1 (pos rows 0..N, row 0 measured)."""
     d2 = pos[2:] - 2 * pos[1:-1] + pos[:-2]
@@ -469,6 +487,8 @@ class LocalPlanner:
         self._vessels_near = False
         """Whether the current plan's ``plan_consistency`` bound applies (``_boxes``)."""
         self._h = None
+        self._last_check = None
+        self._check_args = None
         self.extra_options: dict = {}
         """Extra HiGHS options (name -> value), applied when the solver is created."""
         self.last_timing: dict = {}
@@ -476,6 +496,20 @@ class LocalPlanner:
         """Consecutive plans without a MILP solution (drives the escalation)."""
         self.counters: dict = {}
         """Counts per outcome (status / fallback name) since construction."""
+
+    @property
+    def last_check(self) -> dict | None:
+        """``check_plan`` of the last plan against every pair (None before the first plan)."""
+        if self._last_check is None and self._check_args is not None:
+            pos, p0, others, static_points, margin, ts, grow = self._check_args
+            self._last_check = self.check_plan(pos, p0, others, static_points, margin=margin, ts=ts, grow=grow)
+            self._check_args = None
+        return self._last_check
+
+    @last_check.setter
+    def last_check(self, value: dict | None) -> None:
+        self._last_check = value
+        self._check_args = None
 
     def reset(self) -> None:
         self._prev = None
@@ -644,8 +678,9 @@ class LocalPlanner:
             self.last_check = check
         else:
             self._streak = 0
-            self.last_check = self.check_plan(pos, p0, others, static_points, margin=st.margin, ts=ts,
-                                              grow=diag.fallback in (None, "warm_start"))
+            # checked on first access of ``last_check`` (module docstring)
+            self._check_args = (np.array(pos, dtype=float), np.array(p0, dtype=float), list(others),
+                                static_points, st.margin, ts, diag.fallback in (None, "warm_start"))
         key = diag.fallback or diag.status
         self.counters[key] = self.counters.get(key, 0) + 1
         return self._finish(pos, psi_seed, diag, t0, nb, npairs)
@@ -792,6 +827,20 @@ class LocalPlanner:
         """The extra separation of ``others[j]`` in the current plan (``plan``'s other_margins)."""
         return float(self._extra[j]) if j < len(self._extra) else 0.0
 
+    def _directions(self, p0, qq, vessel) -> np.ndarray:
+        """Directions of the separation disjunction: (K, 2) for every pair ("axes"), or (pairs, K,
+        2) with the vessel pairs' turned so that their first direction is the bearing from the
+        other vessel's predicted position to the measured position ("bearing")."""
+        st = self.settings
+        S = _dirs(st.separation_sides)
+        if st.separation_frame == "axes" or not vessel.any():
+            return S
+        out = np.broadcast_to(S, (len(qq),) + S.shape).copy()
+        d = p0[None, :] - qq[vessel]
+        th = np.arctan2(d[:, 1], d[:, 0])[:, None] + 2 * np.pi * np.arange(st.separation_sides)[None, :] / st.separation_sides
+        out[vessel] = np.stack([np.cos(th), np.sin(th)], axis=2)
+        return out
+
     def _vessel_within_reach(self, p0, N: int, ts: float, others, mask=None) -> bool:
         """Whether another vessel's prediction (those with ``mask`` True) comes within the plan's
         reach + d_safe + margin + its extra + two consistency bounds of p0: only then does
@@ -916,7 +965,8 @@ class LocalPlanner:
             items_d.append(np.full(N, st.d_safe_vessel + st.margin + self._extra_of(j)))
             items_now.append(np.full(N, float(np.linalg.norm(o[0] - p0))))
         if not items_i:
-            return np.zeros(0, int), np.zeros((0, 2)), np.zeros(0)
+            return np.zeros(0, int), np.zeros((0, 2)), np.zeros(0), np.zeros(0, dtype=bool)
+        n_st = len(items_i[0]) if (static_points is not None and len(static_points)) else 0
         ii = np.concatenate(items_i); qq = np.vstack(items_q); dd = np.concatenate(items_d)
         dnow = np.concatenate(items_now)
         close = dnow < dd
@@ -931,7 +981,8 @@ class LocalPlanner:
         dist_disc = np.linalg.norm(p0 - qq, axis=1) - R[ii]
         dist_box = np.linalg.norm(np.maximum(np.maximum(lo[ii] - qq, qq - hi[ii]), 0.0), axis=1)
         keep = (dist_disc < lim) & (dist_box < lim)
-        return ii[keep], qq[keep], dd[keep]
+        vessel = np.arange(len(ii)) >= n_st
+        return ii[keep], qq[keep], dd[keep], vessel[keep]
 
     def _solve(self, p0, ref, ts, others, static_points, mode="normal"):
         global wallclock_hits
@@ -939,19 +990,22 @@ class LocalPlanner:
         t_start = getattr(self, "_t_plan", None) or time.perf_counter()
         N = len(ref) - 1
         R, blo, bhi = self._boxes(p0, ref, ts, mode)
-        ii, qq, dd = self._pairs(p0, R, blo, bhi, others, static_points, ts, mode)
-        S = _dirs(st.separation_sides)
+        ii, qq, dd, ves = self._pairs(p0, R, blo, bhi, others, static_points, ts, mode)
+        S = self._directions(p0, qq, ves)
         # per pair and direction: range of n . (p - q) over the reach of p_i
-        nq = qq @ S.T
+        nq = _project(qq, S)
         Ri = R[ii][:, None]
-        np0 = (p0 @ S.T)[None, :]
+        np0 = _project(p0, S)
+        Sx, Sy = (S[:, 0], S[:, 1]) if S.ndim == 2 else (S[:, :, 0], S[:, :, 1])
         lo_x, hi_x, lo_y, hi_y = blo[ii, :1], bhi[ii, :1], blo[ii, 1:], bhi[ii, 1:]
-        box_max = np.maximum(S[:, 0] * lo_x, S[:, 0] * hi_x) + np.maximum(S[:, 1] * lo_y, S[:, 1] * hi_y)
-        box_min = np.minimum(S[:, 0] * lo_x, S[:, 0] * hi_x) + np.minimum(S[:, 1] * lo_y, S[:, 1] * hi_y)
+        box_max = np.maximum(Sx * lo_x, Sx * hi_x) + np.maximum(Sy * lo_y, Sy * hi_y)
+        box_min = np.minimum(Sx * lo_x, Sx * hi_x) + np.minimum(Sy * lo_y, Sy * hi_y)
         gmax = np.minimum(np0 + Ri, box_max) - nq
         gmin = np.maximum(np0 - Ri, box_min) - nq
         always = (gmin >= dd[:, None] - 1e-9).any(axis=1)
         ii, qq, dd, gmax, gmin = ii[~always], qq[~always], dd[~always], gmax[~always], gmin[~always]
+        if S.ndim == 3:
+            S = S[~always]
         possible = gmax >= dd[:, None] + 1e-9
         if possible.size and not possible.any(axis=1).all():
             return None, Diagnostics(status="infeasible (separation unreachable)", failed=True), 0, int(len(ii))
@@ -989,7 +1043,7 @@ class LocalPlanner:
             K = st.separation_sides
             fixed = np.zeros(n_pairs, dtype=bool)
             for c in ([valid] if valid is not None else []):  # only a plan valid for all pairs
-                sep = np.where(possible, (c[ii] - qq) @ S.T, -np.inf)
+                sep = np.where(possible, _project(c[ii] - qq, S), -np.inf)
                 m_star = np.argmax(sep, axis=1)
                 clear = (sep[np.arange(n_pairs), m_star] >= dd + 1e-7) & ~fixed
                 if not clear.any():
@@ -999,7 +1053,7 @@ class LocalPlanner:
                 keep = off <= st.side_window
                 possible[clear] &= keep[clear]
                 fixed |= clear
-        pairs = (ii, qq, dd, possible, bigM)
+        pairs = (ii, qq, dd, possible, bigM, S)
 
         # --- lazy constraint generation -----------------------------------------------------
         # Start with the pairs near the reference / the warm-start candidates; solve; add every
@@ -1030,7 +1084,7 @@ class LocalPlanner:
             if pos is None:
                 if status_s == "infeasible" and restricted:
                     restricted = False   # the side restriction was too tight: all directions
-                    pairs = (ii, qq, dd, possible_full, bigM)
+                    pairs = (ii, qq, dd, possible_full, bigM, S)
                     continue
                 if status_s == "infeasible":
                     return None, Diagnostics(status=status_s, iterations=iters_total, failed=True), nb, n_pairs
@@ -1075,9 +1129,10 @@ class LocalPlanner:
         """Build the MILP with the separation pairs idx and solve it. Returns (pos, status, iters, nb)."""
         st = self.settings
         N = len(ref) - 1
-        ii_all, qq_all, dd_all, poss_all, M_all = pairs
+        ii_all, qq_all, dd_all, poss_all, M_all, S = pairs
         ii, qq, dd, poss, bigM = ii_all[idx], qq_all[idx], dd_all[idx], poss_all[idx], M_all[idx]
-        S = _dirs(st.separation_sides)
+        if S.ndim == 3:
+            S = S[idx]
         nx = 2 * N
         e0 = nx
         a0 = nx + N                            # smoothing epigraph columns a_1 .. a_{N-1}
@@ -1151,9 +1206,10 @@ class LocalPlanner:
         if nb_sep:
             i_loc = ii[pk] - 1
             Mk = bigM[pk, pm]
+            Sk = S[pm] if S.ndim == 2 else S[pk, pm]
             blocks.append((np.column_stack([cxs[i_loc], cys[i_loc], bcol]),
-                           np.column_stack([S[pm, 0], S[pm, 1], -Mk]),
-                           dd[pk] + np.einsum("ij,ij->i", S[pm], qq[pk]) - Mk, np.full(nb_sep, inf)))
+                           np.column_stack([Sk[:, 0], Sk[:, 1], -Mk]),
+                           dd[pk] + np.einsum("ij,ij->i", Sk, qq[pk]) - Mk, np.full(nb_sep, inf)))
         # assemble CSR; the sum rows of the separation pairs have variable width
         cols_l, vals_l, lens_l, lo_l, hi_l = [], [], [], [], []
         for c, v, l, u in blocks:
@@ -1240,7 +1296,7 @@ class LocalPlanner:
                 continue
             if np.any(c < blo - 1e-7) or np.any(c > bhi + 1e-7):
                 continue
-            sep = (c[ii] - qq) @ S.T if len(ii) else np.zeros((0, len(S)))
+            sep = _project(c[ii] - qq, S) if len(ii) else np.zeros((0, S.shape[-2]))
             if len(ii) and not ((sep >= dd[:, None] + 1e-7) & poss).any(axis=1).all():
                 continue
             cost = float(w @ np.max((ref[1:] - c[1:]) @ ND.T, axis=1))
