@@ -59,7 +59,7 @@ Formulation (all polygons use unit normals n_m = [cos th_m, sin th_m], th_m = 2 
   round, and at most one side-restriction lift. When the node limit binds, the best
   incumbent is used (status "work_limit"; a lazy round whose incumbent violates a pair adds
   it and goes on). The same inputs give bit-identical plans on any machine. ``time_limit``
-  (wall clock, total per plan, default 1 s) is only a safety net that a normal run never
+  (wall clock, total per plan, default 10 s) is only a safety net that a normal run never
   reaches; reaching it (status "wallclock limit ...", counted in the module's
   ``wallclock_hits``) returns the valid warm-start plan or the fallback and makes the result
   machine dependent. A fresh HiGHS instance is made per solve (0.05 ms).
@@ -235,10 +235,14 @@ class LocalPlannerSettings:
     [1, 10^6]. When it binds the best incumbent is used (status "work_limit")."""
     max_improving_sols: int = 0
     """Deterministic work limit: HiGHS mip_max_improving_sols per solve (0 = no limit)."""
-    time_limit: float = 1.0
+    time_limit: float = 10.0
     """Wall-clock safety net per plan, s (> 0); a normal run never reaches it (the work limits
     bind first). Reaching it makes the result machine dependent; counted in
-    ``LocalPlanner.wallclock_hits`` and status "wallclock limit ..."."""
+    ``LocalPlanner.wallclock_hits`` and status "wallclock limit ...". 10 s: with 1 s (the value
+    before), 5 of 191 ten-vessel campaign runs on the 2-core VM, with four processes sharing
+    it, had a plan of 0.9-1.05 s (the node limits of up to eight solves: lazy rounds, the
+    full model, the relaxed and wide re-solves), and a run that reached the limit gave another
+    result than the same run on an idle machine (campaign_0114: 24 contacts against 0)."""
     escalate_after: int = 2
     """Consecutive plans without a MILP solution after which the fallback escalates to a plan
     that makes progress (the MILP with the other vessels only, then the clipped global
