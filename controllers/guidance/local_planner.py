@@ -241,8 +241,8 @@ class LocalPlannerSettings:
     ``LocalPlanner.wallclock_hits`` and status "wallclock limit ...". 10 s: with 1 s (the value
     before), 5 of 191 ten-vessel campaign runs on the 2-core VM, with four processes sharing
     it, had a plan of 0.9-1.05 s (the node limits of up to eight solves: lazy rounds, the
-    full model, the relaxed and wide re-solves), and a run that reached the limit gave another
-    result than the same run on an idle machine (campaign_0114: 24 contacts against 0)."""
+    full model, the relaxed and wide re-solves); three of them went past 1 s, and there the
+    result depended on the machine's load."""
     escalate_after: int = 2
     """Consecutive plans without a MILP solution after which the fallback escalates to a plan
     that makes progress (the MILP with the other vessels only, then the clipped global
