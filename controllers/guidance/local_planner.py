@@ -130,6 +130,7 @@ excluded discs overlap, so a plan cannot step through the boundary at a sample t
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import time
 
@@ -425,10 +426,13 @@ def _split_points(static_points) -> tuple[np.ndarray, np.ndarray]:
     return P, np.zeros(len(P))
 
 
+@functools.lru_cache(maxsize=64)
 def _dirs(k: int, offset: float = 0.0) -> np.ndarray:
+    """K unit directions [cos th_m, sin th_m], th_m = offset + 2 pi m / K (read-only, cached)."""
     th = offset + 2 * np.pi * np.arange(k) / k
     d = np.column_stack([np.cos(th), np.sin(th)])
     d[np.abs(d) < 1e-12] = 0.0
+    d.flags.writeable = False
     return d
 
 
