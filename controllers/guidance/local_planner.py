@@ -610,6 +610,14 @@ class LocalPlanner:
             if not finite:
                 raise ValueError("non-finite measured position or global reference")
             pos, diag, nb, npairs = self._solve(p0, ref[:, :2], ts, others, static_points)
+            if pos is None and self._vessels_near and not diag.status.startswith("wallclock"):
+                # the consistency bound (held for a vessel that yields) left no plan, e.g. one
+                # that keeps the extra distance from a vessel with right of way: lifted, the
+                # normal MILP again before the recovery chain
+                self._vessels_near = False
+                pos, diag, nb, npairs = self._solve(p0, ref[:, :2], ts, others, static_points)
+                if pos is not None:
+                    diag.status = f"{diag.status} (consistency lifted)"
         except Exception as exc:  # never raise to the caller
             pos, diag, nb, npairs = None, Diagnostics(status=f"error: {exc!r}", failed=True), 0, 0
         if st.fallback == "brake":
