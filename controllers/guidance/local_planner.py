@@ -306,19 +306,24 @@ class LocalPlannerSettings:
     """Obvious sides: where the shifted previous plan (or the clipped reference) clears a
     point through direction m*, only directions within +-side_window of m* stay free
     (-1 = all directions, exact). A restriction, so safety is kept; in [-1, 16]."""
-    plan_consistency: float = 0.0
-    """Consistency with the shared plan, m (>= 0; 0 = off, the default): in the MILP's normal
-    mode, while another vessel's prediction is within reach, each planned row stays within
-    this (per axis, plus the vessel's current deviation from its previous plan) of where the
-    previous plan put it, so the others, who planned against that plan, are not surprised by
-    more than this (the relaxed and wide re-solves and the braking exits drop it). Two
-    planners re-planning at the same instant against each other's previous messages can
-    otherwise both move into the same space (campaign_0156). Measured with 0.5 m: the three
-    variants of the campaign that still touch with the default (campaign_failures/0046,
-    0156, 0194) keep apart (1.22, 1.39, 1.66 m); it also changes the paper's matrix (S1's
-    followers' heading RMSE 0 -> 0.06 rad, S3's thrust change 0.6 -> 5.6 N over 60 s), and
-    the campaign with it (seed 0, 0.5 m) had 2 of its first 70 variants touch (campaign_0044,
-    0055), against 1 of the first 70 without it (0046): so it stays off."""
+    plan_consistency: float = 0.5
+    """Consistency with the shared plan, m (>= 0; 0 = off, the paper's form), an extension for
+    planners that re-plan at the same instant against each other's shared plans (two of them
+    can otherwise both move into the space the other's old plan left: campaign_0156). Used
+    with ``plan``'s other_priority (``controllers.agent`` asks the guidance's ``priority_over``:
+    a leader has right of way over its followers, the follower yield rule orders two
+    followers, fleet priority orders fleets). In the MILP's normal mode, while a vessel that
+    yields to this one (or one without an order) is within reach, rows 1..N-1 stay within this
+    (Euclidean: a box of half-width / sqrt(2) per axis, plus the vessel's current deviation
+    from its previous plan) of where the previous plan put them; and the MILP keeps this much
+    more from every vessel this one yields to (or without an order). So the vessel with right
+    of way is predictable and the one that yields keeps room for what it may still do: two
+    plans made at the same instant keep d_safe + margin from each other
+    (tests/test_formation_safety.py). When the bound leaves the MILP without a plan it is
+    lifted and the MILP solved again before the recovery chain ("consistency lifted"); the
+    relaxed and wide re-solves and the braking exits do without it. Measured (README,
+    "Formations at scale"): the campaign's variants that touched with 0 keep apart with 0.5;
+    a symmetric bound (every vessel held, none keeping more) moved the failures to others."""
     max_deviation: float = 4.0
     """Corridor: |p(k+i) - p~(k+i)| <= this per axis (inf-norm), m (> 0); widened per step
     to keep the measured position's reach nonempty. Bounds the reachable set for pruning."""

@@ -2,7 +2,8 @@
 # planner's eq. (14)-(16) as published (guidance.follower.spacing=time), the local
 # planner's fallback chain as it was before issue 18 (guidance.local_planner.fallback=
 # previous_slow) and the other vessels' predictions trusted as shared
-# (guidance.agent.neighbour_margin=none). History of paper_form/baselines/:
+# (guidance.agent.neighbour_margin=none) with no plan-consistency bound
+# (guidance.local_planner.plan_consistency=0). History of paper_form/baselines/:
 # - issue 18: copies of ../baselines/S1-S6.json as committed before it (eaf8a0c; only their
 #   "overrides" and "notes" edited). The paper's form reproduced them bit for bit, so the new
 #   guidance left the paper's form unchanged.
@@ -15,7 +16,8 @@
 # Do not regenerate these baselines for a change of the default guidance: they are the paper's.
 defaults:
   overrides: [timing.duration=60, timing.kpi_warmup=10, guidance.follower.spacing=time,
-              guidance.local_planner.fallback=previous_slow, guidance.agent.neighbour_margin=none]
+              guidance.local_planner.fallback=previous_slow, guidance.agent.neighbour_margin=none,
+              guidance.local_planner.plan_consistency=0]
   position_tol_m: 0.5
 entries:
   - {name: S1, scenario: S1}
