@@ -5,7 +5,9 @@ a handful of numbers (states, thrust, tracking errors, estimates), a solver reco
 an integer, a string and two flags) and the horizon of a plan (a few arrays of numbers). The
 generic path turns each message into plain Python with a recursive walk (``_jsonable``) and
 then ``json.dumps``; these encoders write the same records straight from their fields with a
-precompiled template per key set, so a message costs a few string operations.
+precompiled template per key set, so a message costs a few string operations. A flat record
+is written as :func:`head` (its time, shared by the records of one instant) and :func:`tail`
+(its numbers, kept while they repeat).
 
 The bytes are *identical* to the generic path's ``json.dumps(_jsonable(msg),
 separators=(",", ":"))`` (floats by ``float.__repr__``, non-finite numbers as ``null``,
@@ -50,44 +52,47 @@ def scalar(v) -> str | None:
     return None
 
 
-def _template(keys: tuple[str, ...]) -> str:
-    return "{" + ",".join(f'"{k}":%s' for k in keys) + "}"
+_TAILS: dict[tuple[str, ...], str] = {}
 
 
-_TEMPLATES: dict[tuple[str, ...], str] = {}
-
-
-def floats(keys: tuple[str, ...], values: tuple | list) -> bytes:
-    """``{"k0": v0, "k1": v1, ...}`` of Python floats (e.g. from ``ndarray.tolist()``;
-    non-finite -> null)."""
-    tpl = _TEMPLATES.get(keys)
+def _tail_template(keys: tuple[str, ...]) -> str:
+    tpl = _TAILS.get(keys)
     if tpl is None:
-        tpl = _TEMPLATES[keys] = _template(keys)
+        tpl = _TAILS[keys] = "".join(f',"{k}":%s' for k in keys) + "}"
+    return tpl
+
+
+def head(t: float) -> str:
+    """The opening of a flat record, ``{"t":<t>`` (a :func:`tail` closes it)."""
+    return '{"t":' + num(t)
+
+
+def tail(keys: tuple[str, ...], values: list) -> str:
+    """The rest of a flat record after its :func:`head`: ``,"k0":v0,...}`` of Python floats
+    (e.g. from ``ndarray.tolist()``; non-finite -> null)."""
+    tpl = _tail_template(keys)
     if _ISFINITE(sum(values)):           # no inf or nan among them (an overflow takes the slow way)
-        return (tpl % tuple(map(_FREPR, values))).encode("ascii")
-    return (tpl % tuple(_FREPR(v) if _ISFINITE(v) else "null" for v in values)).encode("ascii")
+        return tpl % tuple(values)       # %s of a float is float.__repr__
+    return tpl % tuple(_FREPR(v) if _ISFINITE(v) else "null" for v in values)
 
 
-def numbers(keys: tuple[str, ...], values) -> bytes | None:
-    """``{"k0": v0, ...}`` of numbers or None (:func:`scalar`); None if a value is of
-    another type."""
-    tpl = _TEMPLATES.get(keys)
-    if tpl is None:
-        tpl = _TEMPLATES[keys] = _template(keys)
+def numbers(t: float, keys: tuple[str, ...], values) -> bytes | None:
+    """``{"t": t, "k0": v0, ...}`` of numbers or None (:func:`scalar`); None if a value is
+    of another type."""
     parts = tuple(scalar(v) for v in values)
     if None in parts:
         return None
-    return (tpl % parts).encode("ascii")
+    return (head(t) + _tail_template(keys) % parts).encode("ascii")
 
 
 _THRUST_KEYS: dict[int, tuple[str, ...]] = {}
 
 
 def thrust_keys(n: int) -> tuple[str, ...]:
-    """("t", "u1", ..., "un")."""
+    """("u1", ..., "un")."""
     k = _THRUST_KEYS.get(n)
     if k is None:
-        k = _THRUST_KEYS[n] = ("t",) + tuple(f"u{i + 1}" for i in range(n))
+        k = _THRUST_KEYS[n] = tuple(f"u{i + 1}" for i in range(n))
     return k
 
 
@@ -96,46 +101,35 @@ def _array(values) -> str:
 
 
 _COMPACT = json.JSONEncoder(separators=(",", ":"), allow_nan=True).encode
-
-
-def columns(arr, names: tuple[str, ...]) -> str:
-    """``{"x": [...], "y": [...]}`` of the columns of a float array (N, len(names)); ``null``
-    for None."""
-    if arr is None:
-        return "null"
-    cols = {n: arr[:, i].tolist() for i, n in enumerate(names)}
-    if bool(_np.isfinite(arr).all()):
-        return _COMPACT(cols)          # json's C encoder: floats by float.__repr__
-    return "{" + ",".join(f'"{n}":' + _array(c) for n, c in cols.items()) + "}"
+_XYPSI = ("x", "y", "psi")
+_XY = ("x", "y")
 
 
 def plan(t: float, ref, pred, glob) -> bytes:
     """The plan record (testbed.Reference) of float arrays ref (N, 3), pred (M, 2), glob
     (K, 3) or None."""
+    parts = [(_XYPSI, ref.T.tolist()), (_XY, pred.T.tolist())]
+    if glob is not None:
+        parts.append((_XYPSI, glob.T.tolist()))
+    t = float(t)
+    if _ISFINITE(t + sum(sum(c) for _, cs in parts for c in cs)):
+        # all finite (an overflow takes the slow way): json's C encoder, floats by float.__repr__
+        cols = [dict(zip(names, cs)) for names, cs in parts]
+        return _COMPACT({"t": t, "reference": cols[0], "predicted": cols[1],
+                         "global_reference": cols[2] if glob is not None else None}).encode("ascii")
+    cols = ["{" + ",".join(f'"{n}":' + _array(c) for n, c in zip(names, cs)) + "}" for names, cs in parts]
     return ('{"t":%s,"reference":%s,"predicted":%s,"global_reference":%s}'
-            % (num(t), columns(ref, _XYPSI), columns(pred, _XY), columns(glob, _XYPSI))).encode("ascii")
+            % (num(t), cols[0], cols[1], cols[2] if glob is not None else "null")).encode("ascii")
 
 
-_XYPSI = ("x", "y", "psi")
-_XY = ("x", "y")
-
-
-_SOLVER_KEYS = ("t", "solve_time_ms", "iterations", "status", "fallback", "failed")
-
-
-def solver(msg: dict) -> bytes | None:
+def solver(t: float, solve_time_ms, iterations, status: str | None, fallback: bool, failed: bool) -> bytes | None:
     """The solver record (testbed.SolverDiagnostics) when its fields have the usual types
-    (exactly the six keys; numbers, an int or None, a str or None, two bools); else None."""
-    if len(msg) != 6 or tuple(msg) != _SOLVER_KEYS:
+    (numbers or None, an integer or None, a str or None, two bools); else None."""
+    if type(fallback) is not bool or type(failed) is not bool:
         return None
-    st, it, status, fb, fl = (msg["solve_time_ms"], msg["iterations"], msg["status"], msg["fallback"],
-                              msg["failed"])
-    if type(fb) is not bool or type(fl) is not bool:
-        return None
-    st_s = None if type(st) is bool else scalar(st)
-    it_s = None if type(it) is bool else scalar(it)
-    t_s = scalar(msg["t"])
-    if st_s is None or it_s is None or t_s is None:
+    st_s = None if type(solve_time_ms) is bool else scalar(solve_time_ms)
+    it_s = None if type(iterations) is bool else scalar(iterations)
+    if st_s is None or it_s is None:
         return None
     if status is None:
         status_s = "null"
@@ -143,6 +137,6 @@ def solver(msg: dict) -> bytes | None:
         status_s = _json_str(status)
     else:
         return None
-    return ('{"t":%s,"solve_time_ms":%s,"iterations":%s,"status":%s,"fallback":%s,"failed":%s}'
-            % (t_s, st_s, it_s, status_s, "true" if fb else "false",
-               "true" if fl else "false")).encode("ascii")
+    return ('%s,"solve_time_ms":%s,"iterations":%s,"status":%s,"fallback":%s,"failed":%s}'
+            % (head(t), st_s, it_s, status_s, "true" if fallback else "false",
+               "true" if failed else "false")).encode("ascii")

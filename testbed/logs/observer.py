@@ -75,7 +75,9 @@ class McapObserver(Observer):
         self._last_flush = 0.0
         self._ref_next = {}
         self._layout_written = False
-        if self.layout:     # import the layout builder (foxglove.layouts, ~60 ms) while setting up
+        if self.layout:     # import the layout builder and foxglove.layouts (~60 ms) while setting up
+            import foxglove.layouts  # noqa: F401
+
             import testbed.logs.layout  # noqa: F401
 
     def on_record(self, sim, t: float) -> None:

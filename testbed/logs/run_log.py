@@ -38,7 +38,6 @@ from typing import Any
 
 import foxglove
 import numpy as np
-from foxglove.channels import FrameTransformChannel, LogChannel, SceneUpdateChannel
 from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 from foxglove.messages import (
     Color,
@@ -58,7 +57,7 @@ from foxglove.messages import (
     Vector3,
 )
 
-from testbed.logs import flat_json
+from testbed.logs import flat_json, foxglove_pb
 from testbed.plant import frames
 
 __all__ = [
@@ -218,9 +217,11 @@ SCHEMAS: dict[str, dict] = {
     ),
 }
 
-_STATE_KEYS = ("t", "x", "y", "psi", "u", "v", "r")
-_ESTIMATE_KEYS = ("t", "x", "y", "psi", "u", "v", "r", "position_sigma")
-_ERROR_KEYS = ("t", "position_error", "heading_error", "heading_reference", "guidance_error")
+# the keys of the flat records after "t" (testbed/logs/flat_json.py)
+_STATE_KEYS = ("x", "y", "psi", "u", "v", "r")
+_ESTIMATE_KEYS = ("x", "y", "psi", "u", "v", "r", "position_sigma")
+_ERROR_KEYS = ("position_error", "heading_error", "heading_reference", "guidance_error")
+_SOLVER_KEYS = frozenset(("solve_time_ms", "iterations", "status", "fallback", "failed"))
 
 _LEVELS = {
     "debug": LogLevel.Debug,
@@ -238,6 +239,11 @@ _HULL = (0.95, 0.95, 0.95, 0.9)
 _REFERENCE = (0.2, 0.8, 0.3, 1.0)
 _PREDICTED = (1.0, 0.6, 0.1, 1.0)
 _GLOBAL_REF = (0.6, 0.6, 0.6, 0.7)
+# the plan's line strips (testbed/logs/foxglove_pb.py), in the order they are drawn
+_PLAN_STYLES = {"global": foxglove_pb.line_style(2.0, True, _GLOBAL_REF),
+                "reference": foxglove_pb.line_style(3.0, True, _REFERENCE),
+                "predicted": foxglove_pb.line_style(3.0, True, _PREDICTED)}
+_PLAN_Z = 0.05  # plans are drawn a little above the water surface [m]
 
 
 def sim_time_to_ns(t: float) -> int:
@@ -357,7 +363,14 @@ class RunLog:
         #: the live view (testbed.logs.live.LiveServer) mirroring every channel, or None
         self._live = None
         self._twins: dict[str, Any] = {}
-        self._static_update: SceneUpdate | None = None
+        #: topic -> the function logging one encoded message on it (:meth:`_out`)
+        self._outs: dict[str, Any] = {}
+        #: per vessel: its topics and /tf frame ids, encoded once (:meth:`_vessel`)
+        self._vessels: dict[str, tuple] = {}
+        #: topic -> (the bits of a flat record's values, their JSON tail): thrust repeats
+        #: between control instants, and its tail is written once
+        self._tails: dict[str, tuple[bytes, str]] = {}
+        self._static_update: bytes | None = None
         for topic, kind in (("/tf", "tf"), ("/scene/map", "scene"), ("/events", "log")):
             self._channel(topic, kind)
         self._writer.flush()
@@ -372,24 +385,40 @@ class RunLog:
                 self._twins[topic] = self._live.channel(topic, kind)
         return entry[1]
 
-    def _emit(self, topic: str, kind: str, msg, log_time: int) -> None:
-        """Log one message on ``topic`` (created as ``kind`` on first use) to the MCAP and,
-        with a live view attached, to its twin channel on the live server."""
-        self._channel(topic, kind).log(msg, log_time=log_time)
-        if self._live is not None:
-            self._twins[topic].log(msg, log_time=log_time)
+    def _out(self, topic: str, kind: str):
+        """The function ``(data, log_time)`` that logs one encoded message (bytes, log time
+        [ns]) on ``topic`` (created as ``kind`` on first use) to the MCAP and, with a live
+        view attached, to its twin channel on the live server."""
+        fn = self._outs.get(topic)
+        if fn is None:
+            mcap = self._channel(topic, kind).base.log
+            if self._live is None:
+                fn = mcap
+            else:
+                twin = self._twins[topic].base.log
+
+                def fn(data: bytes, log_time: int) -> None:
+                    mcap(data, log_time)
+                    twin(data, log_time)
+            self._outs[topic] = fn
+        return fn
+
+    def _emit(self, topic: str, kind: str, data: bytes, log_time: int) -> None:
+        self._out(topic, kind)(data, log_time)
 
     def _log_json(self, topic: str, schema_name: str, t: float, msg: dict) -> None:
+        """The generic path: any JSON-able record (numpy values, nesting; non-finite -> null)."""
         if self._closed:
             return
         self._emit(topic, schema_name, _dumps(msg), sim_time_to_ns(t))
 
-    def _log_encoded(self, topic: str, schema_name: str, t: float, data: bytes) -> None:
-        """Log a message already encoded by testbed/logs/flat_json.py (the same bytes as
-        :meth:`_log_json` of the same record)."""
-        if self._closed:
-            return
-        self._emit(topic, schema_name, data, sim_time_to_ns(t))
+    def _vessel(self, name: str) -> tuple:
+        """(/tf frame ids, /<name>/state, /<name>/thrust, /<name>/thrust_applied), made once."""
+        v = self._vessels.get(name)
+        if v is None:
+            v = self._vessels[name] = (foxglove_pb.transform_head(WORLD_FRAME, str(name)), f"/{name}/state",
+                                       f"/{name}/thrust", f"/{name}/thrust_applied")
+        return v
 
     @property
     def topics(self) -> dict[str, str]:
@@ -407,6 +436,7 @@ class RunLog:
         self._live = live
         for topic, (kind, _) in self._channels.items():
             self._twins[topic] = live.channel(topic, kind)
+        self._outs.clear()          # from now on every message goes to both
         self.resend_static(0.0)
 
     def resend_static(self, t: float) -> None:
@@ -484,7 +514,7 @@ class RunLog:
                     ],
                 )
             )
-        self._static_update = SceneUpdate(entities=entities)
+        self._static_update = SceneUpdate(entities=entities).encode()
         self._emit("/scene/map", "scene", self._static_update, sim_time_to_ns(t))
 
     def log_step(self, t: float, states: Mapping[str, Mapping[str, Any]]) -> None:
@@ -498,34 +528,35 @@ class RunLog:
         if self._closed:
             return
         ns = sim_time_to_ns(t)
-        stamp = _stamp(t)
-        t = float(t)
-        for name, s in states.items():
-            eta = np.asarray(s["eta"], dtype=float).reshape(3)
-            nu = np.asarray(s["nu"], dtype=float).reshape(3)
-            X, Y, theta = frames.ned_to_world_pose(eta)
-            q = frames.yaw_quaternion_world(theta)  # [w, x, y, z]
-            self._emit(
-                "/tf",
-                "tf",
-                FrameTransform(
-                    timestamp=stamp,
-                    parent_frame_id=WORLD_FRAME,
-                    child_frame_id=str(name),
-                    translation=Vector3(x=float(X), y=float(Y), z=0.0),
-                    rotation=Quaternion(x=float(q[1]), y=float(q[2]), z=float(q[3]), w=float(q[0])),
-                ),
-                ns,
-            )
-            e, n_ = eta.tolist(), nu.tolist()
-            self._log_encoded(f"/{name}/state", "testbed.VesselState", t,
-                              flat_json.floats(_STATE_KEYS, (t, e[0], e[1], e[2], n_[0], n_[1], n_[2])))
-            for key, topic, schema in (("u", "thrust", "testbed.Thrust"),
-                                       ("u_applied", "thrust_applied", "testbed.ThrustApplied")):
-                if s.get(key) is not None:
-                    u = np.asarray(s[key], dtype=float).reshape(-1).tolist()
-                    self._log_encoded(f"/{name}/{topic}", schema, t,
-                                      flat_json.floats(flat_json.thrust_keys(len(u)), (t, *u)))
+        stamp = foxglove_pb.stamp(ns)
+        head = flat_json.head(t)
+        rows = list(states.values())
+        n = len(rows)
+        eta = np.array([s["eta"] for s in rows], dtype=float).reshape(n, 3)
+        nu = np.array([s["nu"] for s in rows], dtype=float).reshape(n, 3).tolist()
+        world = frames.ned_to_world_pose(eta)
+        # frames.yaw_quaternion_world(theta) = [cos(theta / 2), 0, 0, sin(theta / 2)], all vessels at once
+        half = world[:, 2] / 2
+        qw, qz, world, eta = np.cos(half).tolist(), np.sin(half).tolist(), world.tolist(), eta.tolist()
+        outs, tails, out = self._outs, self._tails, self._out
+        tf = outs.get("/tf") or out("/tf", "tf")
+        for i, name in enumerate(states):
+            frame, state_topic, thrust_topic, applied_topic = self._vessels.get(name) or self._vessel(name)
+            tf(foxglove_pb.planar_transform(stamp, frame, world[i][0], world[i][1], qz[i], qw[i]), ns)
+            (outs.get(state_topic) or out(state_topic, "testbed.VesselState"))(
+                (head + flat_json.tail(_STATE_KEYS, eta[i] + nu[i])).encode("ascii"), ns)
+            s = rows[i]
+            for key, topic, schema in (("u", thrust_topic, "testbed.Thrust"),
+                                       ("u_applied", applied_topic, "testbed.ThrustApplied")):
+                u = s.get(key)
+                if u is None:
+                    continue
+                u = np.asarray(u, dtype=float).reshape(-1)
+                bits = u.tobytes()
+                kept = tails.get(topic)
+                if kept is None or kept[0] != bits:
+                    kept = tails[topic] = (bits, flat_json.tail(flat_json.thrust_keys(len(u)), u.tolist()))
+                (outs.get(topic) or out(topic, schema))((head + kept[1]).encode("ascii"), ns)
 
     def log_plan(
         self,
@@ -546,65 +577,60 @@ class RunLog:
         ref = np.asarray(reference, dtype=float).reshape(-1, 3)
         pred = np.asarray(predicted, dtype=float).reshape(-1, 2)
         glob = None if global_reference is None else np.asarray(global_reference, float).reshape(-1, 3)
-        z = 0.05  # a little above the water surface
-
-        def strip(xy, color, thickness):
-            return LinePrimitive(
-                type=LinePrimitiveLineType.LineStrip,
-                pose=Pose(position=Vector3(), orientation=Quaternion(w=1.0)),
-                thickness=thickness,
-                scale_invariant=True,
-                points=_world_points(xy, z),
-                color=_color(color),
-            )
-
-        lines = []
-        if glob is not None and len(glob) > 1:
-            lines.append(strip(glob[:, :2], _GLOBAL_REF, 2.0))
-        if len(ref) > 1:
-            lines.append(strip(ref[:, :2], _REFERENCE, 3.0))
-        if len(pred) > 1:
-            lines.append(strip(pred, _PREDICTED, 3.0))
-        entity = SceneEntity(timestamp=_stamp(t), frame_id=WORLD_FRAME, id=f"plan/{vessel}", lines=lines)
-        self._emit(f"/{vessel}/plan", "scene", SceneUpdate(entities=[entity]), sim_time_to_ns(t))
-        self._log_encoded(f"/{vessel}/reference", "testbed.Reference", t,
-                          flat_json.plan(float(t), ref, pred, glob))
+        ns = sim_time_to_ns(t)
+        lines, xy = [], []
+        for key, a in (("global", glob), ("reference", ref), ("predicted", pred)):
+            if a is not None and len(a) > 1:
+                lines.append((_PLAN_STYLES[key], len(a)))
+                xy.append(a[:, :2])
+        points = np.empty((sum(n for _, n in lines), 3))
+        if lines:
+            points[:, :2] = frames.ned_to_world_xy(np.concatenate(xy))
+        points[:, 2] = _PLAN_Z
+        self._emit(f"/{vessel}/plan", "scene",
+                   foxglove_pb.scene_lines(foxglove_pb.stamp(ns), WORLD_FRAME, f"plan/{vessel}", lines, points), ns)
+        self._emit(f"/{vessel}/reference", "testbed.Reference", flat_json.plan(t, ref, pred, glob), ns)
 
     def log_solver(self, t: float, vessel: str, component: str, diag: Mapping[str, Any]) -> None:
         """JSON /<vessel>/solver/<component>: solve_time_ms, iterations, status, fallback,
         failed (missing keys -> null/false; further keys are passed through)."""
-        msg = {
-            "t": float(t),
-            "solve_time_ms": diag.get("solve_time_ms"),
-            "iterations": diag.get("iterations"),
-            "status": None if diag.get("status") is None else str(diag.get("status")),
-            "fallback": bool(diag.get("fallback", False)),
-            "failed": bool(diag.get("failed", False)),
-        }
-        for k, v in diag.items():
-            msg.setdefault(str(k), v)
-        data = flat_json.solver(msg)         # None: a field of another type (generic path)
-        if data is None:
-            self._log_json(f"/{vessel}/solver/{component}", "testbed.SolverDiagnostics", t, msg)
+        if self._closed:
+            return
+        status = diag.get("status")
+        fields = (float(t), diag.get("solve_time_ms"), diag.get("iterations"),
+                  None if status is None else str(status), bool(diag.get("fallback", False)),
+                  bool(diag.get("failed", False)))
+        topic = f"/{vessel}/solver/{component}"
+        data = flat_json.solver(*fields) if _SOLVER_KEYS.issuperset(diag) else None
+        if data is None:        # further keys, or a field of another type: the generic path
+            msg = dict(zip(("t", "solve_time_ms", "iterations", "status", "fallback", "failed"), fields))
+            for k, v in diag.items():
+                msg.setdefault(str(k), v)
+            self._log_json(topic, "testbed.SolverDiagnostics", t, msg)
         else:
-            self._log_encoded(f"/{vessel}/solver/{component}", "testbed.SolverDiagnostics", t, data)
+            self._emit(topic, "testbed.SolverDiagnostics", data, sim_time_to_ns(t))
 
     def log_estimate(self, t: float, vessel: str, eta, nu, position_sigma: float) -> None:
         """JSON /<vessel>/estimate: the agent's navigation estimate (sensors on)."""
-        e = [float(v) for v in np.r_[np.asarray(eta, dtype=float), np.asarray(nu, dtype=float)]]
-        self._log_encoded(f"/{vessel}/estimate", "testbed.Estimate", t,
-                          flat_json.floats(_ESTIMATE_KEYS, (float(t), *e, float(position_sigma))))
+        if self._closed:
+            return
+        e = (np.asarray(eta, dtype=float).reshape(3).tolist() + np.asarray(nu, dtype=float).reshape(3).tolist()
+             + [float(position_sigma)])
+        self._emit(f"/{vessel}/estimate", "testbed.Estimate",
+                   (flat_json.head(t) + flat_json.tail(_ESTIMATE_KEYS, e)).encode("ascii"), sim_time_to_ns(t))
 
     def log_error(self, t: float, vessel: str, position_error, heading_error, heading_reference,
                   guidance_error) -> None:
         """JSON /<vessel>/error: the KPI terms at control instant t (testbed.TrackingError)."""
-        msg = {"t": float(t), "position_error": position_error, "heading_error": heading_error,
-               "heading_reference": heading_reference, "guidance_error": guidance_error}
-        data = flat_json.numbers(_ERROR_KEYS, msg.values())
+        if self._closed:
+            return
+        values = (position_error, heading_error, heading_reference, guidance_error)
+        data = flat_json.numbers(float(t), _ERROR_KEYS, values)
         if data is None:
-            self._log_json(f"/{vessel}/error", "testbed.TrackingError", t, msg)
+            self._log_json(f"/{vessel}/error", "testbed.TrackingError", t,
+                           {"t": float(t), **dict(zip(_ERROR_KEYS, values))})
         else:
-            self._log_encoded(f"/{vessel}/error", "testbed.TrackingError", t, data)
+            self._emit(f"/{vessel}/error", "testbed.TrackingError", data, sim_time_to_ns(t))
 
     def log_kpis(self, t: float, kpis: Mapping[str, Any]) -> None:
         """JSON /kpis: {t, <kpi>: value, ...}."""
@@ -618,7 +644,8 @@ class RunLog:
             lvl = _LEVELS[level.lower()]
         except KeyError:
             raise ValueError(f"unknown event level {level!r}") from None
-        self._emit("/events", "log", Log(timestamp=_stamp(t), level=lvl, name=str(name), message=str(message)),
+        self._emit("/events", "log",
+                   Log(timestamp=_stamp(t), level=lvl, name=str(name), message=str(message)).encode(),
                    sim_time_to_ns(t))
 
     # ---------------------------------------------------------------- lifecycle
@@ -654,20 +681,22 @@ class RunLog:
         self.close()
 
 
-_KIND_SCHEMA = {"tf": "foxglove.FrameTransform", "scene": "foxglove.SceneUpdate", "log": "foxglove.Log"}
+#: the Foxglove message of each protobuf kind of channel
+_KIND_MESSAGE = {"tf": FrameTransform, "scene": SceneUpdate, "log": Log}
+_KIND_SCHEMA = {kind: f"foxglove.{m.__name__}" for kind, m in _KIND_MESSAGE.items()}
 
 
-def make_channel(context: foxglove.Context, topic: str, kind: str):
+def make_channel(context: foxglove.Context, topic: str, kind: str) -> foxglove.Channel:
     """The channel of ``topic`` in ``context``: ``kind`` is "tf" (foxglove.FrameTransform),
     "scene" (foxglove.SceneUpdate), "log" (foxglove.Log) or the name of a JSON schema in
     :data:`SCHEMAS`. The MCAP log and the live view build their channels here, so both carry
-    the same topics and schemas."""
-    if kind == "tf":
-        return FrameTransformChannel(topic, context=context)
-    if kind == "scene":
-        return SceneUpdateChannel(topic, context=context)
-    if kind == "log":
-        return LogChannel(topic, context=context)
+    the same topics and schemas. Every channel takes encoded messages (bytes): the Foxglove
+    kinds carry the SDK's own protobuf schema, so the channel records are those of the SDK's
+    typed channels (``FrameTransformChannel``, ...), and their messages are encoded by
+    testbed/logs/foxglove_pb.py or the SDK's ``encode()``."""
+    message = _KIND_MESSAGE.get(kind)
+    if message is not None:
+        return foxglove.Channel(topic, schema=message.get_schema(), message_encoding="protobuf", context=context)
     return foxglove.Channel(topic, schema=SCHEMAS[kind], context=context)
 
 

@@ -1,0 +1,119 @@
+"""Protobuf encoders of the Foxglove messages the run log writes at its rates (issue 15, item 3).
+
+The run log (testbed/logs/run_log.py) writes a ``foxglove.FrameTransform`` per vessel and
+record on /tf, and a ``foxglove.SceneUpdate`` of line strips per vessel and control instant
+on /<vessel>/plan. Building the SDK's message objects (a ``Point3`` per point of a plan, a
+``Vector3``, ``Quaternion`` and ``Timestamp`` per transform) costs far more than the message:
+these functions write the protobuf bytes directly, from the fields, with the fixed parts
+(frame ids, line styles) encoded once.
+
+The bytes are *identical* to the SDK's ``encode()`` of the same message (proto3 as prost
+writes it: fields in field-number order, scalars equal to their default, 0 / 0.0 / -0.0 /
+false / "", left out, sub-messages that are set always written, NaN written with its bits);
+``tests/test_log_encoding.py`` compares both on random and edge-case values, and the
+channels carry the SDK's own schemas (testbed/logs/run_log.py ``make_channel``).
+"""
+
+from __future__ import annotations
+
+import struct
+
+import numpy as np
+
+__all__ = ["stamp", "transform_head", "planar_transform", "line_style", "scene_lines"]
+
+_F64 = struct.Struct("<d").pack
+# translation (field 4) {x, y} and rotation (field 5) {z, w}, all four non-zero
+_PLANAR = struct.Struct("<BBBdBdBBBdBd").pack
+
+
+def _varint(n: int) -> bytes:
+    n &= 0xFFFF_FFFF_FFFF_FFFF          # int64 in two's complement, as protobuf has it
+    if n < 0x80:
+        return bytes((n,))
+    out = bytearray()
+    while n >= 0x80:
+        out.append((n & 0x7F) | 0x80)
+        n >>= 7
+    out.append(n)
+    return bytes(out)
+
+
+def _field(tag: int, body: bytes) -> bytes:
+    """A length-delimited field (sub-message, string) with a one-byte tag."""
+    return bytes((tag,)) + _varint(len(body)) + body
+
+
+def _doubles(values) -> bytes:
+    """The double fields 1, 2, ... of a message (Vector3, Quaternion, Color), zeros left out."""
+    return b"".join(bytes(((i + 1) << 3 | 1,)) + _F64(v) for i, v in enumerate(values) if v != 0.0)
+
+
+def stamp(ns: int) -> bytes:
+    """The ``timestamp`` field (number 1) of a log time [ns]: google.protobuf.Timestamp
+    (ns // 1e9 s, ns % 1e9 ns), as the SDK's ``Timestamp(sec, nsec)``."""
+    sec, nsec = divmod(int(ns), 1_000_000_000)
+    return _field(0x0A, (b"\x08" + _varint(sec) if sec else b"") + (b"\x10" + _varint(nsec) if nsec else b""))
+
+
+def transform_head(parent_frame_id: str, child_frame_id: str) -> bytes:
+    """The frame ids (fields 2 and 3) of a FrameTransform, encoded once per pair."""
+    return b"".join(_field(tag, s.encode()) for tag, s in ((0x12, parent_frame_id), (0x1A, child_frame_id)) if s)
+
+
+def planar_transform(stamp_field: bytes, head: bytes, x: float, y: float, qz: float, qw: float) -> bytes:
+    """FrameTransform {timestamp, parent and child frame, translation (x, y, 0), rotation
+    (0, 0, qz, qw)} from :func:`stamp` and :func:`transform_head` (floats)."""
+    if x and y and qz and qw:           # the usual case (NaN counts as non-zero, as in prost)
+        return stamp_field + head + _PLANAR(0x22, 18, 0x09, x, 0x11, y, 0x2A, 18, 0x19, qz, 0x21, qw)
+    return stamp_field + head + _field(0x22, _doubles((x, y))) + _field(0x2A, _doubles((0.0, 0.0, qz, qw)))
+
+
+def line_style(thickness: float, scale_invariant: bool, color, line_type: int = 0) -> tuple[bytes, bytes]:
+    """The fixed fields of a LinePrimitive around its points: (type, identity pose,
+    thickness, scale_invariant) before them, (color (r, g, b, a)) after. ``line_type``: 0
+    line strip, 1 line loop, 2 line list."""
+    pose = _field(0x0A, b"") + _field(0x12, _doubles((0.0, 0.0, 0.0, 1.0)))   # position 0, orientation w = 1
+    head = ((b"\x08" + _varint(line_type) if line_type else b"") + _field(0x12, pose)
+            + (b"\x19" + _F64(thickness) if thickness != 0.0 else b"") + (b"\x20\x01" if scale_invariant else b""))
+    return head, _field(0x32, _doubles(color))
+
+
+# one Point3 field (number 5 of LinePrimitive): tag, length 27, then x, y, z with their tags
+_POINT = np.dtype([("head", "u1", (3,)), ("x", "<f8"), ("tag_y", "u1"), ("y", "<f8"), ("tag_z", "u1"), ("z", "<f8")])
+_POINT_HEAD = np.array([0x2A, 27, 0x09], np.uint8)
+
+
+def _points(xyz: np.ndarray) -> tuple[bytes, np.ndarray]:
+    """The Point3 fields of points (N, 3) and where each point's bytes end."""
+    n = len(xyz)
+    rec = np.empty(n, _POINT)
+    rec["head"] = _POINT_HEAD
+    rec["tag_y"], rec["tag_z"] = 0x11, 0x19
+    rec["x"], rec["y"], rec["z"] = xyz[:, 0], xyz[:, 1], xyz[:, 2]
+    zero = xyz == 0.0                    # -0.0 too; NaN is written
+    if not zero.any():
+        return rec.tobytes(), np.arange(1, n + 1) * _POINT.itemsize
+    size = 27 - 9 * zero.sum(axis=1)
+    raw = rec.view(np.uint8).reshape(n, _POINT.itemsize)
+    raw[:, 1] = size
+    keep = np.ones(raw.shape, bool)
+    for k, start in enumerate((2, 11, 20)):
+        keep[:, start:start + 9] &= ~zero[:, k:k + 1]
+    return raw[keep].tobytes(), np.cumsum(size + 2)
+
+
+def scene_lines(stamp_field: bytes, frame_id: str, entity_id: str, lines, points: np.ndarray) -> bytes:
+    """SceneUpdate {entities: [SceneEntity {timestamp, frame_id, id, lines}]}: ``lines`` a
+    sequence of (style from :func:`line_style`, number of points), ``points`` (sum of those,
+    3) float, the lines' points one after the other."""
+    body = [stamp_field, _field(0x12, frame_id.encode()) if frame_id else b"",
+            _field(0x1A, entity_id.encode()) if entity_id else b""]
+    if len(points):
+        data, ends = _points(np.asarray(points, dtype=float))
+    k = start = 0
+    for (head, tail), n in lines:
+        stop = int(ends[k + n - 1]) if n else start
+        body.append(_field(0x5A, head + data[start:stop] + tail) if n else _field(0x5A, head + tail))
+        k, start = k + n, stop
+    return _field(0x12, b"".join(body))
