@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections import deque
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -78,6 +79,11 @@ WORLD_FRAME = "world"
 #: Target uncompressed chunk size [bytes]. flush() closes chunks earlier; this bounds what is
 #: held in memory (and lost on a crash) between flushes.
 CHUNK_SIZE = 256 * 1024
+#: zstd level of the chunks: level 1 compresses the log's chunks (a second of messages
+#: each) as well as the default 3 (595.7 -> 591.9 kB for a 60 s S3 run) in a third of the time.
+ZSTD_LEVEL = 1
+#: Calls queued at most before their messages are written without waiting for a flush.
+_MAX_QUEUED = 4096
 #: Name of the MCAP metadata record with the run's metadata.
 METADATA_NAME = "run"
 
@@ -221,7 +227,10 @@ SCHEMAS: dict[str, dict] = {
 _STATE_KEYS = ("x", "y", "psi", "u", "v", "r")
 _ESTIMATE_KEYS = ("x", "y", "psi", "u", "v", "r", "position_sigma")
 _ERROR_KEYS = ("position_error", "heading_error", "heading_reference", "guidance_error")
-_SOLVER_KEYS = frozenset(("solve_time_ms", "iterations", "status", "fallback", "failed"))
+_SOLVER_FIELDS = ("t", "solve_time_ms", "iterations", "status", "fallback", "failed")
+_SOLVER_KEYS = frozenset(_SOLVER_FIELDS[1:])
+# values that a queued call may keep (they cannot change before they are written)
+_SCALARS = (float, int, str, type(None), np.generic)
 
 _LEVELS = {
     "debug": LogLevel.Debug,
@@ -316,8 +325,7 @@ def _columns(a, names: Sequence[str]) -> dict[str, list[float]] | None:
 class RunLog:
     """The MCAP log of one run. See the module docstring for frames, time and flushing.
 
-    After :meth:`close` (e.g. from the runner's signal handler, possibly while a ``log_*`` call
-    of the main loop is half done) every ``log_*`` and :meth:`flush` call is a silent no-op.
+    After :meth:`close` every ``log_*`` and :meth:`flush` call is a silent no-op.
 
     :param path: output file; overwritten if it exists.
     :param metadata: string key/values, written as the MCAP metadata record ``"run"``.
@@ -341,6 +349,7 @@ class RunLog:
         self._ctx = foxglove.Context()
         options = MCAPWriteOptions(
             compression=MCAPCompression.Zstd,
+            compression_level=ZSTD_LEVEL,
             chunk_size=CHUNK_SIZE,
             compression_threads=0,  # single-threaded zstd: deterministic output, no thread pool
         )
@@ -371,6 +380,11 @@ class RunLog:
         #: between control instants, and its tail is written once
         self._tails: dict[str, tuple[bytes, str]] = {}
         self._static_update: bytes | None = None
+        #: the calls whose messages are not written yet (:meth:`_queue`)
+        self._pending: deque = deque()
+        self._last_stamp: tuple[int, bytes] = (-1, b"")
+        #: the JSON text of the plans' numbers (testbed/logs/flat_json.py plan)
+        self._plan_memo: dict[float, str] = {}
         for topic, kind in (("/tf", "tf"), ("/scene/map", "scene"), ("/events", "log")):
             self._channel(topic, kind)
         self._writer.flush()
@@ -406,11 +420,32 @@ class RunLog:
     def _emit(self, topic: str, kind: str, data: bytes, log_time: int) -> None:
         self._out(topic, kind)(data, log_time)
 
-    def _log_json(self, topic: str, schema_name: str, t: float, msg: dict) -> None:
-        """The generic path: any JSON-able record (numpy values, nesting; non-finite -> null)."""
-        if self._closed:
-            return
-        self._emit(topic, schema_name, _dumps(msg), sim_time_to_ns(t))
+    def _queue(self, write, *args) -> None:
+        """Queue ``write(*args)``, the writing of one call's messages (see "Writing" in the
+        module docstring); written at once with a live view attached or a full queue."""
+        q = self._pending
+        q.append((write, args))
+        if self._live is not None or len(q) >= _MAX_QUEUED:
+            self._write_queued()
+
+    def _write_queued(self) -> None:
+        """Encode and log the queued messages, in the order of their calls."""
+        q = self._pending
+        while q:                    # one by one: an interrupted pass leaves the rest queued
+            write, args = q.popleft()
+            write(*args)
+
+    def _queue_json(self, topic: str, schema_name: str, t: float, msg: dict) -> None:
+        """The generic path: any JSON-able record (numpy values, nesting; non-finite ->
+        null), encoded now (its values may change after the call)."""
+        self._queue(self._emit, topic, schema_name, _dumps(msg), sim_time_to_ns(t))
+
+    def _stamp_field(self, ns: int) -> bytes:
+        """The protobuf timestamp of log time ``ns``; the last one is kept (the records and
+        the plans of one instant share it)."""
+        if self._last_stamp[0] != ns:
+            self._last_stamp = (ns, foxglove_pb.stamp(ns))
+        return self._last_stamp[1]
 
     def _vessel(self, name: str) -> tuple:
         """(/tf frame ids, /<name>/state, /<name>/thrust, /<name>/thrust_applied), made once."""
@@ -422,21 +457,25 @@ class RunLog:
 
     @property
     def topics(self) -> dict[str, str]:
-        """Topic -> schema name of every channel created so far (in creation order)."""
+        """Topic -> schema name of every channel logged to so far (in creation order; the
+        queued messages are written first)."""
+        if not self._closed:
+            self._write_queued()
         return {t: _KIND_SCHEMA.get(kind, kind) for t, (kind, _) in self._channels.items()}
 
     def attach_live(self, live) -> None:
         """Mirror this log to a live view (:class:`testbed.logs.live.LiveServer`): every
         channel gets a twin with the same topic and schema in the server's own context, and
-        every message logged from now on goes to both. The static scene logged so far is sent
-        to the live view again (now and whenever a client subscribes to it later), without
-        being repeated in the MCAP."""
+        every message logged from now on goes to both, at once. The static scene logged so
+        far is sent to the live view again (now and whenever a client subscribes to it
+        later), without being repeated in the MCAP."""
         if self._closed or self._live is live:
             return
+        self._write_queued()        # what was logged before goes to the MCAP only
         self._live = live
         for topic, (kind, _) in self._channels.items():
             self._twins[topic] = live.channel(topic, kind)
-        self._outs.clear()          # from now on every message goes to both
+        self._outs.clear()
         self.resend_static(0.0)
 
     def resend_static(self, t: float) -> None:
@@ -515,7 +554,7 @@ class RunLog:
                 )
             )
         self._static_update = SceneUpdate(entities=entities).encode()
-        self._emit("/scene/map", "scene", self._static_update, sim_time_to_ns(t))
+        self._queue(self._emit, "/scene/map", "scene", self._static_update, sim_time_to_ns(t))
 
     def log_step(self, t: float, states: Mapping[str, Mapping[str, Any]]) -> None:
         """Per vessel: /tf world -> <vessel>, /<vessel>/state, /<vessel>/thrust and
@@ -527,31 +566,34 @@ class RunLog:
         """
         if self._closed:
             return
-        ns = sim_time_to_ns(t)
-        stamp = foxglove_pb.stamp(ns)
-        head = flat_json.head(t)
         rows = list(states.values())
         n = len(rows)
         eta = np.array([s["eta"] for s in rows], dtype=float).reshape(n, 3)
-        nu = np.array([s["nu"] for s in rows], dtype=float).reshape(n, 3).tolist()
+        nu = np.array([s["nu"] for s in rows], dtype=float).reshape(n, 3)
+        thrust = [tuple(None if s.get(k) is None else np.array(s[k], dtype=float).reshape(-1)
+                        for k in ("u", "u_applied")) for s in rows]
+        self._queue(self._write_step, float(t), list(states), eta, nu, thrust)
+
+    def _write_step(self, t: float, names: list[str], eta: np.ndarray, nu: np.ndarray, thrust: list) -> None:
+        ns = sim_time_to_ns(t)
+        stamp = self._stamp_field(ns)
+        head = flat_json.head(t)
         world = frames.ned_to_world_pose(eta)
         # frames.yaw_quaternion_world(theta) = [cos(theta / 2), 0, 0, sin(theta / 2)], all vessels at once
         half = world[:, 2] / 2
-        qw, qz, world, eta = np.cos(half).tolist(), np.sin(half).tolist(), world.tolist(), eta.tolist()
+        qw, qz, world, eta, nu = (np.cos(half).tolist(), np.sin(half).tolist(), world.tolist(), eta.tolist(),
+                                  nu.tolist())
         outs, tails, out = self._outs, self._tails, self._out
         tf = outs.get("/tf") or out("/tf", "tf")
-        for i, name in enumerate(states):
+        for i, name in enumerate(names):
             frame, state_topic, thrust_topic, applied_topic = self._vessels.get(name) or self._vessel(name)
             tf(foxglove_pb.planar_transform(stamp, frame, world[i][0], world[i][1], qz[i], qw[i]), ns)
             (outs.get(state_topic) or out(state_topic, "testbed.VesselState"))(
                 (head + flat_json.tail(_STATE_KEYS, eta[i] + nu[i])).encode("ascii"), ns)
-            s = rows[i]
-            for key, topic, schema in (("u", thrust_topic, "testbed.Thrust"),
-                                       ("u_applied", applied_topic, "testbed.ThrustApplied")):
-                u = s.get(key)
+            for u, topic, schema in zip(thrust[i], (thrust_topic, applied_topic),
+                                        ("testbed.Thrust", "testbed.ThrustApplied")):
                 if u is None:
                     continue
-                u = np.asarray(u, dtype=float).reshape(-1)
                 bits = u.tobytes()
                 kept = tails.get(topic)
                 if kept is None or kept[0] != bits:
@@ -574,9 +616,11 @@ class RunLog:
         """
         if self._closed:
             return
-        ref = np.asarray(reference, dtype=float).reshape(-1, 3)
-        pred = np.asarray(predicted, dtype=float).reshape(-1, 2)
-        glob = None if global_reference is None else np.asarray(global_reference, float).reshape(-1, 3)
+        self._queue(self._write_plan, float(t), str(vessel), np.array(reference, dtype=float).reshape(-1, 3),
+                    np.array(predicted, dtype=float).reshape(-1, 2),
+                    None if global_reference is None else np.array(global_reference, dtype=float).reshape(-1, 3))
+
+    def _write_plan(self, t: float, vessel: str, ref: np.ndarray, pred: np.ndarray, glob: np.ndarray | None) -> None:
         ns = sim_time_to_ns(t)
         lines, xy = [], []
         for key, a in (("global", glob), ("reference", ref), ("predicted", pred)):
@@ -588,8 +632,8 @@ class RunLog:
             points[:, :2] = frames.ned_to_world_xy(np.concatenate(xy))
         points[:, 2] = _PLAN_Z
         self._emit(f"/{vessel}/plan", "scene",
-                   foxglove_pb.scene_lines(foxglove_pb.stamp(ns), WORLD_FRAME, f"plan/{vessel}", lines, points), ns)
-        self._emit(f"/{vessel}/reference", "testbed.Reference", flat_json.plan(t, ref, pred, glob), ns)
+                   foxglove_pb.scene_lines(self._stamp_field(ns), WORLD_FRAME, f"plan/{vessel}", lines, points), ns)
+        self._emit(f"/{vessel}/reference", "testbed.Reference", flat_json.plan(t, ref, pred, glob, self._plan_memo), ns)
 
     def log_solver(self, t: float, vessel: str, component: str, diag: Mapping[str, Any]) -> None:
         """JSON /<vessel>/solver/<component>: solve_time_ms, iterations, status, fallback,
@@ -601,14 +645,19 @@ class RunLog:
                   None if status is None else str(status), bool(diag.get("fallback", False)),
                   bool(diag.get("failed", False)))
         topic = f"/{vessel}/solver/{component}"
-        data = flat_json.solver(*fields) if _SOLVER_KEYS.issuperset(diag) else None
-        if data is None:        # further keys, or a field of another type: the generic path
-            msg = dict(zip(("t", "solve_time_ms", "iterations", "status", "fallback", "failed"), fields))
+        if _SOLVER_KEYS.issuperset(diag) and isinstance(fields[1], _SCALARS) and isinstance(fields[2], _SCALARS):
+            self._queue(self._write_solver, topic, fields)
+        else:                   # further keys, or values of other types: the generic path
+            msg = dict(zip(_SOLVER_FIELDS, fields))
             for k, v in diag.items():
                 msg.setdefault(str(k), v)
-            self._log_json(topic, "testbed.SolverDiagnostics", t, msg)
-        else:
-            self._emit(topic, "testbed.SolverDiagnostics", data, sim_time_to_ns(t))
+            self._queue_json(topic, "testbed.SolverDiagnostics", t, msg)
+
+    def _write_solver(self, topic: str, fields: tuple) -> None:
+        data = flat_json.solver(*fields)
+        if data is None:        # a bool for a number
+            data = _dumps(dict(zip(_SOLVER_FIELDS, fields)))
+        self._emit(topic, "testbed.SolverDiagnostics", data, sim_time_to_ns(fields[0]))
 
     def log_estimate(self, t: float, vessel: str, eta, nu, position_sigma: float) -> None:
         """JSON /<vessel>/estimate: the agent's navigation estimate (sensors on)."""
@@ -616,8 +665,11 @@ class RunLog:
             return
         e = (np.asarray(eta, dtype=float).reshape(3).tolist() + np.asarray(nu, dtype=float).reshape(3).tolist()
              + [float(position_sigma)])
-        self._emit(f"/{vessel}/estimate", "testbed.Estimate",
-                   (flat_json.head(t) + flat_json.tail(_ESTIMATE_KEYS, e)).encode("ascii"), sim_time_to_ns(t))
+        self._queue(self._write_flat, f"/{vessel}/estimate", "testbed.Estimate", float(t), _ESTIMATE_KEYS, e)
+
+    def _write_flat(self, topic: str, schema_name: str, t: float, keys: tuple[str, ...], values: list) -> None:
+        self._emit(topic, schema_name, (flat_json.head(t) + flat_json.tail(keys, values)).encode("ascii"),
+                   sim_time_to_ns(t))
 
     def log_error(self, t: float, vessel: str, position_error, heading_error, heading_reference,
                   guidance_error) -> None:
@@ -625,16 +677,23 @@ class RunLog:
         if self._closed:
             return
         values = (position_error, heading_error, heading_reference, guidance_error)
-        data = flat_json.numbers(float(t), _ERROR_KEYS, values)
-        if data is None:
-            self._log_json(f"/{vessel}/error", "testbed.TrackingError", t,
-                           {"t": float(t), **dict(zip(_ERROR_KEYS, values))})
+        if all(isinstance(v, _SCALARS) for v in values):
+            self._queue(self._write_error, f"/{vessel}/error", float(t), values)
         else:
-            self._emit(f"/{vessel}/error", "testbed.TrackingError", data, sim_time_to_ns(t))
+            self._queue_json(f"/{vessel}/error", "testbed.TrackingError", t,
+                             {"t": float(t), **dict(zip(_ERROR_KEYS, values))})
+
+    def _write_error(self, topic: str, t: float, values: tuple) -> None:
+        data = flat_json.numbers(t, _ERROR_KEYS, values)
+        if data is None:        # a bool for a number
+            data = _dumps({"t": t, **dict(zip(_ERROR_KEYS, values))})
+        self._emit(topic, "testbed.TrackingError", data, sim_time_to_ns(t))
 
     def log_kpis(self, t: float, kpis: Mapping[str, Any]) -> None:
         """JSON /kpis: {t, <kpi>: value, ...}."""
-        self._log_json("/kpis", "testbed.Kpis", t, {"t": float(t), **{str(k): v for k, v in kpis.items()}})
+        if self._closed:
+            return
+        self._queue_json("/kpis", "testbed.Kpis", t, {"t": float(t), **{str(k): v for k, v in kpis.items()}})
 
     def log_event(self, t: float, level: str, name: str, message: str) -> None:
         """foxglove.Log on /events; level in debug|info|warning|error|fatal."""
@@ -644,9 +703,9 @@ class RunLog:
             lvl = _LEVELS[level.lower()]
         except KeyError:
             raise ValueError(f"unknown event level {level!r}") from None
-        self._emit("/events", "log",
-                   Log(timestamp=_stamp(t), level=lvl, name=str(name), message=str(message)).encode(),
-                   sim_time_to_ns(t))
+        self._queue(self._emit, "/events", "log",
+                    Log(timestamp=_stamp(t), level=lvl, name=str(name), message=str(message)).encode(),
+                    sim_time_to_ns(t))
 
     # ---------------------------------------------------------------- lifecycle
     @property
@@ -654,25 +713,31 @@ class RunLog:
         return self._closed
 
     def flush(self) -> None:
-        """Close the current chunk and flush the file: all messages logged so far are on disk
-        and readable even if the process dies afterwards. No-op when closed."""
+        """Write the queued messages, close the current chunk and flush the file: all messages
+        logged so far are on disk and readable even if the process dies afterwards. No-op
+        when closed."""
         if not self._closed:
+            self._write_queued()
             self._writer.flush()
 
     def close(self) -> None:
-        """Finish the file (summary, footer). Idempotent; never raises if already closed."""
+        """Write the queued messages and finish the file (summary, footer). Idempotent; never
+        raises if already closed."""
         if self._closed:
             return
-        self._closed = True
         try:
-            self._writer.close()
+            self._write_queued()
         finally:
-            for _, ch in self._channels.values():
-                try:
-                    ch.close()
-                except Exception:  # noqa: BLE001 - closing channels is best effort
-                    pass
-            self._live = None   # the live view's channels belong to the server (closed with it)
+            self._closed = True
+            try:
+                self._writer.close()
+            finally:
+                for _, ch in self._channels.values():
+                    try:
+                        ch.close()
+                    except Exception:  # noqa: BLE001 - closing channels is best effort
+                        pass
+                self._live = None   # the live view's channels belong to the server (closed with it)
 
     def __enter__(self) -> RunLog:
         return self
