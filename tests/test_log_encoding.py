@@ -49,8 +49,6 @@ def test_flat_records_match_the_generic_path(seed):
 @pytest.mark.parametrize("seed", range(5))
 def test_plan_matches_the_generic_path(seed):
     rng = np.random.default_rng(seed)
-    memo = {}                                                 # shared, as from plan to plan in a run
-    prev = np.zeros((0, 3))
     for _ in range(100):
         n, m = int(rng.integers(0, 12)), int(rng.integers(0, 12))
         ref = _values(rng, 3 * n).reshape(n, 3)
@@ -58,15 +56,11 @@ def test_plan_matches_the_generic_path(seed):
         if rng.random() < 0.5:                                # mostly finite, as in a run
             ref, pred = np.nan_to_num(ref, posinf=1.0, neginf=-1.0), np.nan_to_num(pred)
         glob = None if rng.random() < 0.3 else rng.normal(size=(n, 3))
-        if rng.random() < 0.5 and len(prev) and n:            # numbers of the previous plan again, and -0.0
-            ref[: len(prev)] = prev[:n]
-            ref[0, 0] = -ref[0, 0] if rng.random() < 0.5 else -0.0
-        prev = ref
         t = float(rng.random() * 100)
         generic = _dumps({"t": t, "reference": _columns(ref, ("x", "y", "psi")),
                           "predicted": _columns(pred, ("x", "y")),
                           "global_reference": _columns(glob, ("x", "y", "psi"))})
-        assert flat_json.plan(t, ref, pred, glob, memo) == generic
+        assert flat_json.plan(t, ref, pred, glob) == generic
 
 
 def test_solver_record_matches_the_generic_path():

@@ -19,6 +19,7 @@ reported by returning None, and the caller uses the generic path.
 
 from __future__ import annotations
 
+import json
 import math
 from json.encoder import encode_basestring_ascii as _json_str
 
@@ -101,36 +102,22 @@ def _array(values) -> str:
 
 _XYPSI = ("x", "y", "psi")
 _XY = ("x", "y")
-#: numbers kept at most in a plan's memo (:func:`plan`) before it starts afresh
-MEMO_SIZE = 1 << 14
+_COMPACT = json.JSONEncoder(separators=(",", ":"), allow_nan=True).encode
 
 
-def _joined(values: list, memo: dict[float, str]) -> str:
-    """Finite Python floats as JSON numbers, comma-separated; the text of a number seen before
-    comes from ``memo``."""
-    if 0.0 in values:                    # 0.0 and -0.0 are one key: these go without the memo
-        return ",".join(map(_FREPR, values))
-    new = [v for v in values if v not in memo]
-    if new:
-        memo.update(zip(new, map(_FREPR, new)))
-    return ",".join(map(memo.__getitem__, values))
-
-
-def plan(t: float, ref, pred, glob, memo: dict[float, str]) -> bytes:
+def plan(t: float, ref, pred, glob) -> bytes:
     """The plan record (testbed.Reference) of float arrays ref (N, 3), pred (M, 2), glob
-    (K, 3) or None. ``memo`` (float -> its JSON text) is kept from plan to plan: a horizon
-    repeats most of the previous one's numbers."""
+    (K, 3) or None."""
     parts = [(_XYPSI, ref.T.tolist()), (_XY, pred.T.tolist())]
     if glob is not None:
         parts.append((_XYPSI, glob.T.tolist()))
     t = float(t)
-    if _ISFINITE(t + sum(sum(c) for _, cs in parts for c in cs)):    # an overflow takes the slow way
-        if len(memo) > MEMO_SIZE:
-            memo.clear()
-        cols = ["{" + ",".join(f'"{n}":[' + _joined(c, memo) + "]" for n, c in zip(names, cs)) + "}"
-                for names, cs in parts]
-    else:
-        cols = ["{" + ",".join(f'"{n}":' + _array(c) for n, c in zip(names, cs)) + "}" for names, cs in parts]
+    if _ISFINITE(t + sum(sum(c) for _, cs in parts for c in cs)):
+        # all finite (an overflow takes the slow way): json's C encoder, floats by float.__repr__
+        cols = [dict(zip(names, cs)) for names, cs in parts]
+        return _COMPACT({"t": t, "reference": cols[0], "predicted": cols[1],
+                         "global_reference": cols[2] if glob is not None else None}).encode("ascii")
+    cols = ["{" + ",".join(f'"{n}":' + _array(c) for n, c in zip(names, cs)) + "}" for names, cs in parts]
     return ('{"t":%s,"reference":%s,"predicted":%s,"global_reference":%s}'
             % (num(t), cols[0], cols[1], cols[2] if glob is not None else "null")).encode("ascii")
 

@@ -58,7 +58,7 @@ from foxglove.messages import (
     Vector3,
 )
 
-from testbed.logs import flat_json, foxglove_pb
+from testbed.logs import fast_json, flat_json, foxglove_pb
 from testbed.plant import frames
 
 __all__ = [
@@ -322,6 +322,16 @@ def _columns(a, names: Sequence[str]) -> dict[str, list[float]] | None:
     return {n: arr[:, i] for i, n in enumerate(names)}
 
 
+def _records(keys: tuple[str, ...], t: float, values: np.ndarray) -> list[bytes]:
+    """Flat JSON records {"t": t, keys[0]: row[0], ...} of the rows of ``values`` (by
+    testbed/logs/fast_json.py; by flat_json if a value is subnormal)."""
+    out = fast_json.records(keys, t, values)
+    if out is None:
+        head = flat_json.head(t)
+        out = [(head + flat_json.tail(keys, row)).encode("ascii") for row in values.tolist()]
+    return out
+
+
 class RunLog:
     """The MCAP log of one run. See the module docstring for frames, time and flushing.
 
@@ -376,18 +386,14 @@ class RunLog:
         self._outs: dict[str, Any] = {}
         #: per vessel: its topics and /tf frame ids, encoded once (:meth:`_vessel`)
         self._vessels: dict[str, tuple] = {}
-        #: topic -> (the bits of a flat record's values, their JSON tail): thrust repeats
-        #: between control instants, and its tail is written once
-        self._tails: dict[str, tuple[bytes, str]] = {}
         self._static_update: bytes | None = None
         #: the calls whose messages are not written yet (:meth:`_queue`)
         self._pending: deque = deque()
         self._last_stamp: tuple[int, bytes] = (-1, b"")
-        #: the JSON text of the plans' numbers (testbed/logs/flat_json.py plan)
-        self._plan_memo: dict[float, str] = {}
         for topic, kind in (("/tf", "tf"), ("/scene/map", "scene"), ("/events", "log")):
             self._channel(topic, kind)
         self._writer.flush()
+        fast_json.warm_up()
 
     # ---------------------------------------------------------------- plumbing
     def _channel(self, topic: str, kind: str):
@@ -577,28 +583,29 @@ class RunLog:
     def _write_step(self, t: float, names: list[str], eta: np.ndarray, nu: np.ndarray, thrust: list) -> None:
         ns = sim_time_to_ns(t)
         stamp = self._stamp_field(ns)
-        head = flat_json.head(t)
+        states = _records(_STATE_KEYS, t, np.hstack((eta, nu)))
+        # commanded and produced thrust: one batch of records when all have the same thrusters
+        forces = [u for pair in thrust for u in pair if u is not None]
+        if len({len(u) for u in forces}) == 1:
+            forces = _records(flat_json.thrust_keys(len(forces[0])), t, np.array(forces))
+        else:
+            forces = [_records(flat_json.thrust_keys(len(u)), t, u.reshape(1, -1))[0] for u in forces]
         world = frames.ned_to_world_pose(eta)
         # frames.yaw_quaternion_world(theta) = [cos(theta / 2), 0, 0, sin(theta / 2)], all vessels at once
         half = world[:, 2] / 2
-        qw, qz, world, eta, nu = (np.cos(half).tolist(), np.sin(half).tolist(), world.tolist(), eta.tolist(),
-                                  nu.tolist())
-        outs, tails, out = self._outs, self._tails, self._out
+        qw, qz, world = np.cos(half).tolist(), np.sin(half).tolist(), world.tolist()
+        outs, out = self._outs, self._out
         tf = outs.get("/tf") or out("/tf", "tf")
+        j = 0
         for i, name in enumerate(names):
             frame, state_topic, thrust_topic, applied_topic = self._vessels.get(name) or self._vessel(name)
             tf(foxglove_pb.planar_transform(stamp, frame, world[i][0], world[i][1], qz[i], qw[i]), ns)
-            (outs.get(state_topic) or out(state_topic, "testbed.VesselState"))(
-                (head + flat_json.tail(_STATE_KEYS, eta[i] + nu[i])).encode("ascii"), ns)
+            (outs.get(state_topic) or out(state_topic, "testbed.VesselState"))(states[i], ns)
             for u, topic, schema in zip(thrust[i], (thrust_topic, applied_topic),
                                         ("testbed.Thrust", "testbed.ThrustApplied")):
-                if u is None:
-                    continue
-                bits = u.tobytes()
-                kept = tails.get(topic)
-                if kept is None or kept[0] != bits:
-                    kept = tails[topic] = (bits, flat_json.tail(flat_json.thrust_keys(len(u)), u.tolist()))
-                (outs.get(topic) or out(topic, schema))((head + kept[1]).encode("ascii"), ns)
+                if u is not None:
+                    (outs.get(topic) or out(topic, schema))(forces[j], ns)
+                    j += 1
 
     def log_plan(
         self,
@@ -633,7 +640,10 @@ class RunLog:
         points[:, 2] = _PLAN_Z
         self._emit(f"/{vessel}/plan", "scene",
                    foxglove_pb.scene_lines(self._stamp_field(ns), WORLD_FRAME, f"plan/{vessel}", lines, points), ns)
-        self._emit(f"/{vessel}/reference", "testbed.Reference", flat_json.plan(t, ref, pred, glob, self._plan_memo), ns)
+        data = fast_json.plan(t, ref, pred, glob)
+        if data is None:        # a subnormal number
+            data = flat_json.plan(t, ref, pred, glob)
+        self._emit(f"/{vessel}/reference", "testbed.Reference", data, ns)
 
     def log_solver(self, t: float, vessel: str, component: str, diag: Mapping[str, Any]) -> None:
         """JSON /<vessel>/solver/<component>: solve_time_ms, iterations, status, fallback,
