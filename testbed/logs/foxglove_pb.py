@@ -18,9 +18,10 @@ from __future__ import annotations
 
 import struct
 
+import numba
 import numpy as np
 
-__all__ = ["stamp", "transform_head", "planar_transform", "line_style", "scene_lines"]
+__all__ = ["stamp", "transform_head", "planar_transform", "line_style", "scene_lines", "warm_up"]
 
 _F64 = struct.Struct("<d").pack
 # translation (field 4) {x, y} and rotation (field 5) {z, w}, all four non-zero
@@ -79,28 +80,32 @@ def line_style(thickness: float, scale_invariant: bool, color, line_type: int = 
     return head, _field(0x32, _doubles(color))
 
 
-# one Point3 field (number 5 of LinePrimitive): tag, length 27, then x, y, z with their tags
-_POINT = np.dtype([("head", "u1", (3,)), ("x", "<f8"), ("tag_y", "u1"), ("y", "<f8"), ("tag_z", "u1"), ("z", "<f8")])
-_POINT_HEAD = np.array([0x2A, 27, 0x09], np.uint8)
+_ABS = np.uint64((1 << 63) - 1)
+_BYTE = np.uint64(0xFF)
 
 
-def _points(xyz: np.ndarray) -> tuple[bytes, np.ndarray]:
-    """The Point3 fields of points (N, 3) and where each point's bytes end."""
-    n = len(xyz)
-    rec = np.empty(n, _POINT)
-    rec["head"] = _POINT_HEAD
-    rec["tag_y"], rec["tag_z"] = 0x11, 0x19
-    rec["x"], rec["y"], rec["z"] = xyz[:, 0], xyz[:, 1], xyz[:, 2]
-    zero = xyz == 0.0                    # -0.0 too; NaN is written
-    if not zero.any():
-        return rec.tobytes(), np.arange(1, n + 1) * _POINT.itemsize
-    size = 27 - 9 * zero.sum(axis=1)
-    raw = rec.view(np.uint8).reshape(n, _POINT.itemsize)
-    raw[:, 1] = size
-    keep = np.ones(raw.shape, bool)
-    for k, start in enumerate((2, 11, 20)):
-        keep[:, start:start + 9] &= ~zero[:, k:k + 1]
-    return raw[keep].tobytes(), np.cumsum(size + 2)
+@numba.njit(cache=True)
+def _point_fields(bits, n):
+    """The Point3 fields (number 5 of LinePrimitive: tag, length, then x, y, z as fixed64
+    with their tags, zeros left out) of n points from the bits of their (n, 3) doubles,
+    and where each point's bytes end."""
+    out = np.empty(n * 29, np.uint8)
+    ends = np.empty(n, np.int64)
+    pos = 0
+    for i in range(n):
+        out[pos] = 0x2A
+        size_at = pos + 1
+        pos += 2
+        for k in range(3):
+            b = bits[3 * i + k]
+            if b & _ABS:                            # not 0.0 or -0.0 (NaN is written)
+                out[pos] = (k + 1) << 3 | 1
+                for j in range(8):
+                    out[pos + 1 + j] = (b >> np.uint64(8 * j)) & _BYTE
+                pos += 9
+        out[size_at] = pos - size_at - 1
+        ends[i] = pos
+    return out[:pos], ends
 
 
 def scene_lines(stamp_field: bytes, frame_id: str, entity_id: str, lines, points: np.ndarray) -> bytes:
@@ -109,11 +114,17 @@ def scene_lines(stamp_field: bytes, frame_id: str, entity_id: str, lines, points
     3) float, the lines' points one after the other."""
     body = [stamp_field, _field(0x12, frame_id.encode()) if frame_id else b"",
             _field(0x1A, entity_id.encode()) if entity_id else b""]
-    if len(points):
-        data, ends = _points(np.asarray(points, dtype=float))
+    xyz = np.ascontiguousarray(points, dtype=np.float64)
+    data, ends = _point_fields(xyz.reshape(-1).view(np.uint64), len(xyz))
+    data, ends = data.tobytes(), ends.tolist()
     k = start = 0
     for (head, tail), n in lines:
-        stop = int(ends[k + n - 1]) if n else start
-        body.append(_field(0x5A, head + data[start:stop] + tail) if n else _field(0x5A, head + tail))
+        stop = ends[k + n - 1] if n else start
+        body.append(_field(0x5A, head + data[start:stop] + tail))
         k, start = k + n, stop
     return _field(0x12, b"".join(body))
+
+
+def warm_up() -> None:
+    """Load (or compile, the first time; numba caches it beside this file) the point encoder."""
+    _point_fields(np.zeros(3, np.uint64), 1)

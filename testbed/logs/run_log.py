@@ -393,7 +393,8 @@ class RunLog:
         for topic, kind in (("/tf", "tf"), ("/scene/map", "scene"), ("/events", "log")):
             self._channel(topic, kind)
         self._writer.flush()
-        fast_json.warm_up()
+        fast_json.warm_up()        # the compiled encoders, loaded before the first message
+        foxglove_pb.warm_up()
 
     # ---------------------------------------------------------------- plumbing
     def _channel(self, topic: str, kind: str):
