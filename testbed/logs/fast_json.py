@@ -287,9 +287,9 @@ def warm_up() -> None:
 _TEMPLATES: dict[tuple, Template] = {}
 
 
-def records(keys: tuple[str, ...], t: float, values: np.ndarray) -> list[bytes] | None:
+def records(keys: tuple[str, ...], t, values: np.ndarray) -> list[bytes] | None:
     """Flat records ``{"t": t, keys[0]: row[0], ...}``, one per row of ``values`` (rows,
-    len(keys)); None if a value is subnormal."""
+    len(keys)), ``t`` one time or one per row; None if a value is subnormal."""
     tpl = _TEMPLATES.get(keys)
     if tpl is None:
         tpl = _TEMPLATES[keys] = Template(['{"t":', 1, *(p for k in keys for p in (f',"{k}":', 1)), "}"])

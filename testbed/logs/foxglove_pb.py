@@ -21,11 +21,9 @@ import struct
 import numba
 import numpy as np
 
-__all__ = ["stamp", "transform_head", "planar_transform", "line_style", "scene_lines", "warm_up"]
+__all__ = ["stamp", "transform_head", "planar_transforms", "line_style", "scene_lines", "warm_up"]
 
 _F64 = struct.Struct("<d").pack
-# translation (field 4) {x, y} and rotation (field 5) {z, w}, all four non-zero
-_PLANAR = struct.Struct("<BBBdBdBBBdBd").pack
 
 
 def _varint(n: int) -> bytes:
@@ -62,12 +60,76 @@ def transform_head(parent_frame_id: str, child_frame_id: str) -> bytes:
     return b"".join(_field(tag, s.encode()) for tag, s in ((0x12, parent_frame_id), (0x1A, child_frame_id)) if s)
 
 
-def planar_transform(stamp_field: bytes, head: bytes, x: float, y: float, qz: float, qw: float) -> bytes:
+_ABS = np.uint64((1 << 63) - 1)
+_BYTE = np.uint64(0xFF)
+
+
+@numba.njit(inline="always", cache=True)
+def _double_field(out, pos, tag, b):
+    """A double field (tag, then the 8 bytes little-endian) from its bits; none for 0.0 and
+    -0.0 (NaN is written)."""
+    if not b & _ABS:
+        return pos
+    out[pos] = tag
+    for j in range(8):
+        out[pos + 1 + j] = (b >> np.uint64(8 * j)) & _BYTE
+    return pos + 9
+
+
+@numba.njit(inline="always", cache=True)
+def _varint_nb(out, pos, n):
+    while n >= 0x80:
+        out[pos] = (n & 0x7F) | 0x80
+        n >>= 7
+        pos += 1
+    out[pos] = n
+    return pos + 1
+
+
+@numba.njit(cache=True)
+def _transforms(log_times, heads, head_ends, bits):
+    rows, n = log_times.size, head_ends.size
+    out = np.empty(rows * (heads.size + n * 64), np.uint8)     # a stamp and the rest: at most 62 bytes
+    ends = np.empty(rows * n, np.int64)
+    pos = 0
+    for r in range(rows):
+        sec, nsec = log_times[r] // 1_000_000_000, log_times[r] % 1_000_000_000
+        for i in range(n):
+            out[pos] = 0x0A                                   # timestamp {seconds, nanos}, as stamp()
+            size_at = pos + 1
+            pos += 2
+            if sec:
+                out[pos] = 0x08
+                pos = _varint_nb(out, pos + 1, sec)
+            if nsec:
+                out[pos] = 0x10
+                pos = _varint_nb(out, pos + 1, nsec)
+            out[size_at] = pos - size_at - 1
+            for k in range(head_ends[i - 1] if i else 0, head_ends[i]):
+                out[pos] = heads[k]
+                pos += 1
+            j = 4 * (r * n + i)
+            for tag, first, last in ((0x22, 0, 2), (0x2A, 2, 4)):    # translation {x, y}, rotation {z, w}
+                out[pos] = tag
+                size_at = pos + 1
+                pos += 2
+                for m in range(first, last):
+                    pos = _double_field(out, pos, (m + 1) << 3 | 1, bits[j + m])     # x, y; z, w
+                out[size_at] = pos - size_at - 1
+            ends[r * n + i] = pos
+    return out[:pos], ends
+
+
+def planar_transforms(log_times, heads: list[bytes], values: np.ndarray) -> list[bytes]:
     """FrameTransform {timestamp, parent and child frame, translation (x, y, 0), rotation
-    (0, 0, qz, qw)} from :func:`stamp` and :func:`transform_head` (floats)."""
-    if x and y and qz and qw:           # the usual case (NaN counts as non-zero, as in prost)
-        return stamp_field + head + _PLANAR(0x22, 18, 0x09, x, 0x11, y, 0x2A, 18, 0x19, qz, 0x21, qw)
-    return stamp_field + head + _field(0x22, _doubles((x, y))) + _field(0x2A, _doubles((0.0, 0.0, qz, qw)))
+    (0, 0, qz, qw)} for each record r (stamped with log_times[r] [ns], 0 <= log time < 2^63)
+    and frame pair i (its :func:`transform_head`): ``values`` (records, pairs, 4) = x, y,
+    qz, qw. Record after record."""
+    v = np.ascontiguousarray(values, dtype=np.float64)
+    data, ends = _transforms(np.asarray(log_times, dtype=np.int64), np.frombuffer(b"".join(heads), np.uint8),
+                             np.cumsum([len(x) for x in heads]), v.reshape(-1).view(np.uint64))
+    raw, stops = data.tobytes(), ends.tolist()
+    return [raw[a:b] for a, b in zip([0] + stops[:-1], stops)]
 
 
 def line_style(thickness: float, scale_invariant: bool, color, line_type: int = 0) -> tuple[bytes, bytes]:
@@ -78,10 +140,6 @@ def line_style(thickness: float, scale_invariant: bool, color, line_type: int = 
     head = ((b"\x08" + _varint(line_type) if line_type else b"") + _field(0x12, pose)
             + (b"\x19" + _F64(thickness) if thickness != 0.0 else b"") + (b"\x20\x01" if scale_invariant else b""))
     return head, _field(0x32, _doubles(color))
-
-
-_ABS = np.uint64((1 << 63) - 1)
-_BYTE = np.uint64(0xFF)
 
 
 @numba.njit(cache=True)
@@ -97,12 +155,7 @@ def _point_fields(bits, n):
         size_at = pos + 1
         pos += 2
         for k in range(3):
-            b = bits[3 * i + k]
-            if b & _ABS:                            # not 0.0 or -0.0 (NaN is written)
-                out[pos] = (k + 1) << 3 | 1
-                for j in range(8):
-                    out[pos + 1 + j] = (b >> np.uint64(8 * j)) & _BYTE
-                pos += 9
+            pos = _double_field(out, pos, (k + 1) << 3 | 1, bits[3 * i + k])
         out[size_at] = pos - size_at - 1
         ends[i] = pos
     return out[:pos], ends
@@ -126,5 +179,6 @@ def scene_lines(stamp_field: bytes, frame_id: str, entity_id: str, lines, points
 
 
 def warm_up() -> None:
-    """Load (or compile, the first time; numba caches it beside this file) the point encoder."""
+    """Load (or compile, the first time; numba caches them beside this file) the encoders."""
     _point_fields(np.zeros(3, np.uint64), 1)
+    planar_transforms([1], [transform_head("a", "b")], np.ones((1, 1, 4)))

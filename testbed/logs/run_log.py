@@ -322,14 +322,28 @@ def _columns(a, names: Sequence[str]) -> dict[str, list[float]] | None:
     return {n: arr[:, i] for i, n in enumerate(names)}
 
 
-def _records(keys: tuple[str, ...], t: float, values: np.ndarray) -> list[bytes]:
-    """Flat JSON records {"t": t, keys[0]: row[0], ...} of the rows of ``values`` (by
-    testbed/logs/fast_json.py; by flat_json if a value is subnormal)."""
+def _records(keys: tuple[str, ...], t, values: np.ndarray) -> list[bytes]:
+    """Flat JSON records {"t": t, keys[0]: row[0], ...} of the rows of ``values``, ``t`` one
+    time or one per row (by testbed/logs/fast_json.py; by flat_json if a value is subnormal)."""
     out = fast_json.records(keys, t, values)
     if out is None:
-        head = flat_json.head(t)
-        out = [(head + flat_json.tail(keys, row)).encode("ascii") for row in values.tolist()]
+        ts = np.broadcast_to(np.asarray(t, dtype=float), len(values)).tolist()
+        out = [(flat_json.head(ti) + flat_json.tail(keys, row)).encode("ascii") for ti, row in zip(ts, values.tolist())]
     return out
+
+
+class _Step:
+    """A queued :meth:`RunLog.log_step` call: its inputs (copies) and, once rendered, its
+    messages (per vessel: /tf, state, thrust and thrust_applied where given)."""
+
+    __slots__ = ("t", "eta", "nu", "forces", "key", "messages")
+
+    def __init__(self, t: float, names: tuple, eta: np.ndarray, nu: np.ndarray, forces: list, present: tuple) -> None:
+        self.t, self.eta, self.nu, self.forces = t, eta, nu, forces
+        #: what the calls rendered in one batch share: vessels, forces given (u, u_applied
+        #: per vessel), their lengths
+        self.key = (names, present, tuple(map(len, forces)))
+        self.messages: list[bytes] | None = None
 
 
 class RunLog:
@@ -386,6 +400,8 @@ class RunLog:
         self._outs: dict[str, Any] = {}
         #: per vessel: its topics and /tf frame ids, encoded once (:meth:`_vessel`)
         self._vessels: dict[str, tuple] = {}
+        #: (vessels, thrust present) -> the (topic, kind) of each message of a log_step call
+        self._step_topics: dict[tuple, list] = {}
         self._static_update: bytes | None = None
         #: the calls whose messages are not written yet (:meth:`_queue`)
         self._pending: deque = deque()
@@ -438,6 +454,9 @@ class RunLog:
     def _write_queued(self) -> None:
         """Encode and log the queued messages, in the order of their calls."""
         q = self._pending
+        steps = [args[0] for _, args in q if args and type(args[0]) is _Step and args[0].messages is None]
+        if steps:
+            self._render_steps(steps)
         while q:                    # one by one: an interrupted pass leaves the rest queued
             write, args = q.popleft()
             write(*args)
@@ -575,38 +594,66 @@ class RunLog:
             return
         rows = list(states.values())
         n = len(rows)
-        eta = np.array([s["eta"] for s in rows], dtype=float).reshape(n, 3)
-        nu = np.array([s["nu"] for s in rows], dtype=float).reshape(n, 3)
-        thrust = [tuple(None if s.get(k) is None else np.array(s[k], dtype=float).reshape(-1)
-                        for k in ("u", "u_applied")) for s in rows]
-        self._queue(self._write_step, float(t), list(states), eta, nu, thrust)
-
-    def _write_step(self, t: float, names: list[str], eta: np.ndarray, nu: np.ndarray, thrust: list) -> None:
-        ns = sim_time_to_ns(t)
-        stamp = self._stamp_field(ns)
-        states = _records(_STATE_KEYS, t, np.hstack((eta, nu)))
-        # commanded and produced thrust: one batch of records when all have the same thrusters
-        forces = [u for pair in thrust for u in pair if u is not None]
-        if len({len(u) for u in forces}) == 1:
-            forces = _records(flat_json.thrust_keys(len(forces[0])), t, np.array(forces))
-        else:
-            forces = [_records(flat_json.thrust_keys(len(u)), t, u.reshape(1, -1))[0] for u in forces]
-        world = frames.ned_to_world_pose(eta)
-        # frames.yaw_quaternion_world(theta) = [cos(theta / 2), 0, 0, sin(theta / 2)], all vessels at once
-        half = world[:, 2] / 2
-        qw, qz, world = np.cos(half).tolist(), np.sin(half).tolist(), world.tolist()
-        outs, out = self._outs, self._out
-        tf = outs.get("/tf") or out("/tf", "tf")
-        j = 0
-        for i, name in enumerate(names):
-            frame, state_topic, thrust_topic, applied_topic = self._vessels.get(name) or self._vessel(name)
-            tf(foxglove_pb.planar_transform(stamp, frame, world[i][0], world[i][1], qz[i], qw[i]), ns)
-            (outs.get(state_topic) or out(state_topic, "testbed.VesselState"))(states[i], ns)
-            for u, topic, schema in zip(thrust[i], (thrust_topic, applied_topic),
-                                        ("testbed.Thrust", "testbed.ThrustApplied")):
+        forces, present = [], []
+        for s in rows:
+            for key in ("u", "u_applied"):
+                u = s.get(key)
+                present.append(u is not None)
                 if u is not None:
-                    (outs.get(topic) or out(topic, schema))(forces[j], ns)
-                    j += 1
+                    forces.append(np.array(u, dtype=float).reshape(-1))
+        self._queue(self._write_step, _Step(float(t), tuple(states), np.array([s["eta"] for s in rows], dtype=float)
+                                            .reshape(n, 3), np.array([s["nu"] for s in rows], dtype=float).reshape(n, 3),
+                                            forces, tuple(present)))
+
+    def _render_steps(self, steps: list[_Step]) -> None:
+        """The messages of queued :meth:`log_step` calls, rendered together: one batch for
+        the calls with the same vessels and thrusters."""
+        groups: dict[tuple, list[_Step]] = {}
+        for c in steps:
+            groups.setdefault(c.key, []).append(c)
+        for (names, present, lengths), group in groups.items():
+            R, n, m = len(group), len(names), len(lengths)
+            t = np.array([c.t for c in group])
+            eta, nu = np.array([c.eta for c in group]), np.array([c.nu for c in group])     # (records, n, 3)
+            world = frames.ned_to_world_pose(eta)
+            # frames.yaw_quaternion_world(theta) = [cos(theta / 2), 0, 0, sin(theta / 2)], all at once
+            half = world[..., 2] / 2
+            pool = foxglove_pb.planar_transforms(
+                [sim_time_to_ns(x) for x in t.tolist()], [self._vessel(v)[0] for v in names],
+                np.stack((world[..., 0], world[..., 1], np.sin(half), np.cos(half)), axis=-1))
+            pool += _records(_STATE_KEYS, np.repeat(t, n), np.concatenate((eta, nu), axis=2).reshape(-1, 6))
+            if m and len(set(lengths)) == 1:
+                pool += _records(flat_json.thrust_keys(lengths[0]), np.repeat(t, m),
+                                 np.array([u for c in group for u in c.forces]))
+            else:
+                pool += [_records(flat_json.thrust_keys(len(u)), c.t, u.reshape(1, -1))[0]
+                         for c in group for u in c.forces]
+            # a call's messages in the pool: per vessel its /tf, its state, then its forces given
+            order = []
+            for i in range(n):
+                order += [i, R * n + i] + [2 * R * n + k for k in range(sum(present[:2 * i]), sum(present[:2 * i + 2]))]
+            order = np.array(order)
+            step = np.where(order < R * n, n, np.where(order < 2 * R * n, n, m))
+            for r, c in enumerate(group):
+                c.messages = [pool[k] for k in (order + r * step).tolist()]
+
+    def _write_step(self, call: _Step) -> None:
+        if call.messages is None:
+            self._render_steps([call])
+        names, present = call.key[:2]
+        topics = self._step_topics.get((names, present))
+        if topics is None:
+            topics = []
+            for i, name in enumerate(names):
+                _, state, thrust, applied = self._vessel(name)
+                topics += [("/tf", "tf"), (state, "testbed.VesselState")]
+                topics += [tk for tk, p in zip(((thrust, "testbed.Thrust"), (applied, "testbed.ThrustApplied")),
+                                              present[2 * i:2 * i + 2]) if p]
+            self._step_topics[(names, present)] = topics
+        ns = sim_time_to_ns(call.t)
+        outs, out = self._outs, self._out
+        for (topic, kind), data in zip(topics, call.messages):
+            (outs.get(topic) or out(topic, kind))(data, ns)
 
     def log_plan(
         self,
