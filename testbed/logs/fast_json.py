@@ -299,10 +299,11 @@ def records(keys: tuple[str, ...], t, values: np.ndarray) -> list[bytes] | None:
     return render(tpl, rows)
 
 
-def plan(t: float, ref: np.ndarray, pred: np.ndarray, glob: np.ndarray | None) -> bytes | None:
-    """The plan record (testbed.Reference) of float arrays ref (N, 3), pred (M, 2), glob
-    (K, 3) or None, as testbed/logs/flat_json.py ``plan``; None if a value is subnormal."""
-    key = (len(ref), len(pred), None if glob is None else len(glob))
+def plans(t: np.ndarray, ref: np.ndarray, pred: np.ndarray, glob: np.ndarray | None) -> list[bytes] | None:
+    """Plan records (testbed.Reference), as testbed/logs/flat_json.py ``plan``, of P plans of
+    one shape: times t (P,), float arrays ref (P, N, 3), pred (P, M, 2), glob (P, K, 3) or
+    None; None if a value is subnormal."""
+    key = (ref.shape[1], pred.shape[1], None if glob is None else glob.shape[1])
     tpl = _TEMPLATES.get(key)
     if tpl is None:
         n, m, k = key
@@ -310,8 +311,8 @@ def plan(t: float, ref: np.ndarray, pred: np.ndarray, glob: np.ndarray | None) -
                  ']},"predicted":{"x":[', m, '],"y":[', m, ']},"global_reference":']
         parts += ["null}"] if k is None else ['{"x":[', k, '],"y":[', k, '],"psi":[', k, "]}}"]
         tpl = _TEMPLATES[key] = Template(parts)
-    arrays = [np.array([t], dtype=float), ref.T.ravel(), pred.T.ravel()]
+    cols = [np.reshape(t, (-1, 1)), ref.transpose(0, 2, 1).reshape(len(ref), -1),
+            pred.transpose(0, 2, 1).reshape(len(pred), -1)]
     if glob is not None:
-        arrays.append(glob.T.ravel())
-    out = render(tpl, np.concatenate(arrays).reshape(1, -1))
-    return None if out is None else out[0]
+        cols.append(glob.transpose(0, 2, 1).reshape(len(glob), -1))
+    return render(tpl, np.hstack(cols))

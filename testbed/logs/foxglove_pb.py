@@ -21,7 +21,7 @@ import struct
 import numba
 import numpy as np
 
-__all__ = ["stamp", "transform_head", "planar_transforms", "line_style", "scene_lines", "warm_up"]
+__all__ = ["stamp", "transform_head", "planar_transforms", "line_style", "scenes_of_lines", "warm_up"]
 
 _F64 = struct.Struct("<d").pack
 
@@ -161,21 +161,26 @@ def _point_fields(bits, n):
     return out[:pos], ends
 
 
-def scene_lines(stamp_field: bytes, frame_id: str, entity_id: str, lines, points: np.ndarray) -> bytes:
-    """SceneUpdate {entities: [SceneEntity {timestamp, frame_id, id, lines}]}: ``lines`` a
-    sequence of (style from :func:`line_style`, number of points), ``points`` (sum of those,
-    3) float, the lines' points one after the other."""
-    body = [stamp_field, _field(0x12, frame_id.encode()) if frame_id else b"",
-            _field(0x1A, entity_id.encode()) if entity_id else b""]
+def scenes_of_lines(stamps: list[bytes], frame_id: str, entity_ids: list[str], lines: list, points: np.ndarray
+                    ) -> list[bytes]:
+    """One SceneUpdate {entities: [SceneEntity {timestamp, frame_id, id, lines}]} per
+    entity: its :func:`stamp`, its id and its ``lines``, a sequence of (style from
+    :func:`line_style`, number of points); ``points`` (all of them, 3) float, the lines'
+    points one after the other, entity after entity."""
     xyz = np.ascontiguousarray(points, dtype=np.float64)
     data, ends = _point_fields(xyz.reshape(-1).view(np.uint64), len(xyz))
     data, ends = data.tobytes(), ends.tolist()
+    frame = _field(0x12, frame_id.encode()) if frame_id else b""
+    out = []
     k = start = 0
-    for (head, tail), n in lines:
-        stop = ends[k + n - 1] if n else start
-        body.append(_field(0x5A, head + data[start:stop] + tail))
-        k, start = k + n, stop
-    return _field(0x12, b"".join(body))
+    for stamp_field, entity_id, entity_lines in zip(stamps, entity_ids, lines):
+        body = [stamp_field, frame, _field(0x1A, entity_id.encode()) if entity_id else b""]
+        for (head, tail), n in entity_lines:
+            stop = ends[k + n - 1] if n else start
+            body.append(_field(0x5A, head + data[start:stop] + tail))
+            k, start = k + n, stop
+        out.append(_field(0x12, b"".join(body)))
+    return out
 
 
 def warm_up() -> None:

@@ -346,6 +346,17 @@ class _Step:
         self.messages: list[bytes] | None = None
 
 
+class _Plan:
+    """A queued :meth:`RunLog.log_plan` call: its inputs (copies) and, once rendered, its
+    messages (the scene, the record)."""
+
+    __slots__ = ("t", "vessel", "ref", "pred", "glob", "messages")
+
+    def __init__(self, t: float, vessel: str, ref: np.ndarray, pred: np.ndarray, glob: np.ndarray | None) -> None:
+        self.t, self.vessel, self.ref, self.pred, self.glob = t, vessel, ref, pred, glob
+        self.messages: tuple[bytes, bytes] | None = None
+
+
 class RunLog:
     """The MCAP log of one run. See the module docstring for frames, time and flushing.
 
@@ -454,9 +465,10 @@ class RunLog:
     def _write_queued(self) -> None:
         """Encode and log the queued messages, in the order of their calls."""
         q = self._pending
-        steps = [args[0] for _, args in q if args and type(args[0]) is _Step and args[0].messages is None]
-        if steps:
-            self._render_steps(steps)
+        for kind, render in ((_Step, self._render_steps), (_Plan, self._render_plans)):
+            calls = [args[0] for _, args in q if args and type(args[0]) is kind and args[0].messages is None]
+            if calls:
+                render(calls)
         while q:                    # one by one: an interrupted pass leaves the rest queued
             write, args = q.popleft()
             write(*args)
@@ -671,27 +683,49 @@ class RunLog:
         """
         if self._closed:
             return
-        self._queue(self._write_plan, float(t), str(vessel), np.array(reference, dtype=float).reshape(-1, 3),
-                    np.array(predicted, dtype=float).reshape(-1, 2),
-                    None if global_reference is None else np.array(global_reference, dtype=float).reshape(-1, 3))
+        self._queue(self._write_plan, _Plan(
+            float(t), str(vessel), np.array(reference, dtype=float).reshape(-1, 3),
+            np.array(predicted, dtype=float).reshape(-1, 2),
+            None if global_reference is None else np.array(global_reference, dtype=float).reshape(-1, 3)))
 
-    def _write_plan(self, t: float, vessel: str, ref: np.ndarray, pred: np.ndarray, glob: np.ndarray | None) -> None:
-        ns = sim_time_to_ns(t)
+    def _render_plans(self, plans: list[_Plan]) -> None:
+        """The messages of queued :meth:`log_plan` calls, rendered together: the scenes in
+        one batch, the records in one per shape of plan."""
         lines, xy = [], []
-        for key, a in (("global", glob), ("reference", ref), ("predicted", pred)):
-            if a is not None and len(a) > 1:
-                lines.append((_PLAN_STYLES[key], len(a)))
-                xy.append(a[:, :2])
-        points = np.empty((sum(n for _, n in lines), 3))
-        if lines:
+        for p in plans:
+            lines.append([])
+            for key, a in (("global", p.glob), ("reference", p.ref), ("predicted", p.pred)):
+                if a is not None and len(a) > 1:
+                    lines[-1].append((_PLAN_STYLES[key], len(a)))
+                    xy.append(a[:, :2])
+        points = np.empty((sum(len(a) for a in xy), 3))
+        if xy:
             points[:, :2] = frames.ned_to_world_xy(np.concatenate(xy))
         points[:, 2] = _PLAN_Z
-        self._emit(f"/{vessel}/plan", "scene",
-                   foxglove_pb.scene_lines(self._stamp_field(ns), WORLD_FRAME, f"plan/{vessel}", lines, points), ns)
-        data = fast_json.plan(t, ref, pred, glob)
-        if data is None:        # a subnormal number
-            data = flat_json.plan(t, ref, pred, glob)
-        self._emit(f"/{vessel}/reference", "testbed.Reference", data, ns)
+        scenes = foxglove_pb.scenes_of_lines([self._stamp_field(sim_time_to_ns(p.t)) for p in plans], WORLD_FRAME,
+                                             [f"plan/{p.vessel}" for p in plans], lines, points)
+        groups: dict[tuple, list[int]] = {}
+        for i, p in enumerate(plans):
+            groups.setdefault((len(p.ref), len(p.pred), None if p.glob is None else len(p.glob)), []).append(i)
+        records: list = [None] * len(plans)
+        for key, members in groups.items():
+            group = [plans[i] for i in members]
+            out = fast_json.plans(np.array([p.t for p in group]), np.array([p.ref for p in group]),
+                                  np.array([p.pred for p in group]),
+                                  None if key[2] is None else np.array([p.glob for p in group]))
+            if out is None:     # a subnormal number
+                out = [flat_json.plan(p.t, p.ref, p.pred, p.glob) for p in group]
+            for i, data in zip(members, out):
+                records[i] = data
+        for p, scene, record in zip(plans, scenes, records):
+            p.messages = (scene, record)
+
+    def _write_plan(self, call: _Plan) -> None:
+        if call.messages is None:
+            self._render_plans([call])
+        ns = sim_time_to_ns(call.t)
+        self._emit(f"/{call.vessel}/plan", "scene", call.messages[0], ns)
+        self._emit(f"/{call.vessel}/reference", "testbed.Reference", call.messages[1], ns)
 
     def log_solver(self, t: float, vessel: str, component: str, diag: Mapping[str, Any]) -> None:
         """JSON /<vessel>/solver/<component>: solve_time_ms, iterations, status, fallback,
