@@ -76,15 +76,6 @@ def tail(keys: tuple[str, ...], values: list) -> str:
     return tpl % tuple(_FREPR(v) if _ISFINITE(v) else "null" for v in values)
 
 
-def numbers(t: float, keys: tuple[str, ...], values) -> bytes | None:
-    """``{"t": t, "k0": v0, ...}`` of numbers or None (:func:`scalar`); None if a value is
-    of another type."""
-    parts = tuple(scalar(v) for v in values)
-    if None in parts:
-        return None
-    return (head(t) + _tail_template(keys) % parts).encode("ascii")
-
-
 _THRUST_KEYS: dict[int, tuple[str, ...]] = {}
 
 
@@ -122,21 +113,25 @@ def plan(t: float, ref, pred, glob) -> bytes:
             % (num(t), cols[0], cols[1], cols[2] if glob is not None else "null")).encode("ascii")
 
 
-def solver(t: float, solve_time_ms, iterations, status: str | None, fallback: bool, failed: bool) -> bytes | None:
-    """The solver record (testbed.SolverDiagnostics) when its fields have the usual types
-    (numbers or None, an integer or None, a str or None, two bools); else None."""
-    if type(fallback) is not bool or type(failed) is not bool:
+_SOLVER_TAILS: dict[tuple, bytes] = {}
+
+
+def solver_tail(iterations, status: str | None, fallback: bool, failed: bool) -> bytes | None:
+    """The end of a solver record (testbed.SolverDiagnostics) after its solve time,
+    ``,"iterations":..,"status":..,"fallback":..,"failed":..}``, when the fields have the usual
+    types (an integer or None, a str or None, two bools); else None. Kept per distinct value
+    (a solver repeats a few)."""
+    if type(fallback) is not bool or type(failed) is not bool or not (status is None or type(status) is str):
         return None
-    st_s = None if type(solve_time_ms) is bool else scalar(solve_time_ms)
     it_s = None if type(iterations) is bool else scalar(iterations)
-    if st_s is None or it_s is None:
+    if it_s is None:
         return None
-    if status is None:
-        status_s = "null"
-    elif type(status) is str:
-        status_s = _json_str(status)
-    else:
-        return None
-    return ('%s,"solve_time_ms":%s,"iterations":%s,"status":%s,"fallback":%s,"failed":%s}'
-            % (head(t), st_s, it_s, status_s, "true" if fallback else "false",
-               "true" if failed else "false")).encode("ascii")
+    key = (it_s, status, fallback, failed)
+    tail = _SOLVER_TAILS.get(key)
+    if tail is None:
+        if len(_SOLVER_TAILS) >= 4096:
+            _SOLVER_TAILS.clear()
+        tail = _SOLVER_TAILS[key] = (',"iterations":%s,"status":%s,"fallback":%s,"failed":%s}' % (
+            it_s, "null" if status is None else _json_str(status), "true" if fallback else "false",
+            "true" if failed else "false")).encode("ascii")
+    return tail

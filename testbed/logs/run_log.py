@@ -229,8 +229,6 @@ _ESTIMATE_KEYS = ("x", "y", "psi", "u", "v", "r", "position_sigma")
 _ERROR_KEYS = ("position_error", "heading_error", "heading_reference", "guidance_error")
 _SOLVER_FIELDS = ("t", "solve_time_ms", "iterations", "status", "fallback", "failed")
 _SOLVER_KEYS = frozenset(_SOLVER_FIELDS[1:])
-# values that a queued call may keep (they cannot change before they are written)
-_SCALARS = (float, int, str, type(None), np.generic)
 
 _LEVELS = {
     "debug": LogLevel.Debug,
@@ -332,29 +330,58 @@ def _records(keys: tuple[str, ...], t, values: np.ndarray) -> list[bytes]:
     return out
 
 
-class _Step:
-    """A queued :meth:`RunLog.log_step` call: its inputs (copies) and, once rendered, its
-    messages (per vessel: /tf, state, thrust and thrust_applied where given)."""
+class _Call:
+    """A queued ``log_*`` call whose messages are rendered together with the other queued
+    calls of its kind (:meth:`RunLog._write_queued`): its time, its inputs (copies) and,
+    once rendered, its messages, (topic, kind, bytes) each."""
 
-    __slots__ = ("t", "eta", "nu", "forces", "key", "messages")
+    __slots__ = ("t", "messages")
 
-    def __init__(self, t: float, names: tuple, eta: np.ndarray, nu: np.ndarray, forces: list, present: tuple) -> None:
-        self.t, self.eta, self.nu, self.forces = t, eta, nu, forces
-        #: what the calls rendered in one batch share: vessels, forces given (u, u_applied
-        #: per vessel), their lengths
-        self.key = (names, present, tuple(map(len, forces)))
-        self.messages: list[bytes] | None = None
+    def __init__(self, t: float) -> None:
+        self.t = t
+        self.messages: list[tuple[str, str, bytes]] | None = None
 
 
-class _Plan:
-    """A queued :meth:`RunLog.log_plan` call: its inputs (copies) and, once rendered, its
-    messages (the scene, the record)."""
+class _Step(_Call):
+    """log_step: the vessels' poses and velocities (n, 3), the forces given (u, u_applied
+    per vessel: (m, L) or, of different lengths, a list)."""
 
-    __slots__ = ("t", "vessel", "ref", "pred", "glob", "messages")
+    __slots__ = ("names", "eta", "nu", "forces", "present", "key")
+
+    def __init__(self, t: float, names: tuple, eta: np.ndarray, nu: np.ndarray, forces, present: tuple) -> None:
+        super().__init__(t)
+        self.names, self.eta, self.nu, self.forces, self.present = names, eta, nu, forces, present
+        #: the calls rendered in one batch share vessels, forces given and their lengths
+        self.key = (names, present, forces.shape[1:] if isinstance(forces, np.ndarray) else tuple(map(len, forces)))
+
+
+class _Plan(_Call):
+    __slots__ = ("vessel", "ref", "pred", "glob")
 
     def __init__(self, t: float, vessel: str, ref: np.ndarray, pred: np.ndarray, glob: np.ndarray | None) -> None:
-        self.t, self.vessel, self.ref, self.pred, self.glob = t, vessel, ref, pred, glob
-        self.messages: tuple[bytes, bytes] | None = None
+        super().__init__(t)
+        self.vessel, self.ref, self.pred, self.glob = vessel, ref, pred, glob
+
+
+class _Flat(_Call):
+    """A flat record of floats (None and non-finite ones null): estimate, tracking error."""
+
+    __slots__ = ("topic", "schema", "keys", "values")
+
+    def __init__(self, t: float, topic: str, schema: str, keys: tuple[str, ...], values: list) -> None:
+        super().__init__(t)
+        self.topic, self.schema, self.keys, self.values = topic, schema, keys, values
+
+
+class _Solver(_Call):
+    """A solver record whose solve time is a float or None (iterations, status and flags as
+    flat_json.solver takes them)."""
+
+    __slots__ = ("topic", "fields")
+
+    def __init__(self, t: float, topic: str, fields: tuple) -> None:
+        super().__init__(t)
+        self.topic, self.fields = topic, fields
 
 
 class RunLog:
@@ -413,6 +440,9 @@ class RunLog:
         self._vessels: dict[str, tuple] = {}
         #: (vessels, thrust present) -> the (topic, kind) of each message of a log_step call
         self._step_topics: dict[tuple, list] = {}
+        #: how the queued calls of each kind are rendered, together
+        self._render = {_Step: self._render_steps, _Plan: self._render_plans, _Solver: self._render_solvers,
+                        _Flat: self._render_flat}
         self._static_update: bytes | None = None
         #: the calls whose messages are not written yet (:meth:`_queue`)
         self._pending: deque = deque()
@@ -463,15 +493,26 @@ class RunLog:
             self._write_queued()
 
     def _write_queued(self) -> None:
-        """Encode and log the queued messages, in the order of their calls."""
+        """Encode and log the queued messages, in the order of their calls; the calls of one
+        kind rendered together first."""
         q = self._pending
-        for kind, render in ((_Step, self._render_steps), (_Plan, self._render_plans)):
-            calls = [args[0] for _, args in q if args and type(args[0]) is kind and args[0].messages is None]
-            if calls:
-                render(calls)
+        kinds: dict[type, list[_Call]] = {}
+        for _, args in q:
+            if args and isinstance(args[0], _Call) and args[0].messages is None:
+                kinds.setdefault(type(args[0]), []).append(args[0])
+        for kind, calls in kinds.items():
+            self._render[kind](calls)
         while q:                    # one by one: an interrupted pass leaves the rest queued
             write, args = q.popleft()
             write(*args)
+
+    def _write_call(self, call: _Call) -> None:
+        if call.messages is None:
+            self._render[type(call)]([call])
+        ns = sim_time_to_ns(call.t)
+        outs, out = self._outs, self._out
+        for topic, kind, data in call.messages:
+            (outs.get(topic) or out(topic, kind))(data, ns)
 
     def _queue_json(self, topic: str, schema_name: str, t: float, msg: dict) -> None:
         """The generic path: any JSON-able record (numpy values, nesting; non-finite ->
@@ -606,25 +647,25 @@ class RunLog:
             return
         rows = list(states.values())
         n = len(rows)
-        forces, present = [], []
-        for s in rows:
-            for key in ("u", "u_applied"):
-                u = s.get(key)
-                present.append(u is not None)
-                if u is not None:
-                    forces.append(np.array(u, dtype=float).reshape(-1))
-        self._queue(self._write_step, _Step(float(t), tuple(states), np.array([s["eta"] for s in rows], dtype=float)
+        forces = [s.get(key) for s in rows for key in ("u", "u_applied")]
+        present = tuple(u is not None for u in forces)
+        forces = [u for u in forces if u is not None]
+        if len({np.size(u) for u in forces}) == 1:
+            forces = np.array(forces, dtype=float).reshape(len(forces), -1)
+        else:
+            forces = [np.array(u, dtype=float).reshape(-1) for u in forces]
+        self._queue(self._write_call, _Step(float(t), tuple(states), np.array([s["eta"] for s in rows], dtype=float)
                                             .reshape(n, 3), np.array([s["nu"] for s in rows], dtype=float).reshape(n, 3),
-                                            forces, tuple(present)))
+                                            forces, present))
 
     def _render_steps(self, steps: list[_Step]) -> None:
-        """The messages of queued :meth:`log_step` calls, rendered together: one batch for
-        the calls with the same vessels and thrusters."""
+        """Batches of the calls with the same vessels and thrusters: their states, forces and
+        transforms in one rendering each."""
         groups: dict[tuple, list[_Step]] = {}
         for c in steps:
             groups.setdefault(c.key, []).append(c)
-        for (names, present, lengths), group in groups.items():
-            R, n, m = len(group), len(names), len(lengths)
+        for (names, present, shape), group in groups.items():
+            R, n, m = len(group), len(names), sum(present)
             t = np.array([c.t for c in group])
             eta, nu = np.array([c.eta for c in group]), np.array([c.nu for c in group])     # (records, n, 3)
             world = frames.ned_to_world_pose(eta)
@@ -634,38 +675,33 @@ class RunLog:
                 [sim_time_to_ns(x) for x in t.tolist()], [self._vessel(v)[0] for v in names],
                 np.stack((world[..., 0], world[..., 1], np.sin(half), np.cos(half)), axis=-1))
             pool += _records(_STATE_KEYS, np.repeat(t, n), np.concatenate((eta, nu), axis=2).reshape(-1, 6))
-            if m and len(set(lengths)) == 1:
-                pool += _records(flat_json.thrust_keys(lengths[0]), np.repeat(t, m),
-                                 np.array([u for c in group for u in c.forces]))
+            if isinstance(group[0].forces, np.ndarray):
+                pool += _records(flat_json.thrust_keys(shape[0]), np.repeat(t, m),
+                                 np.concatenate([c.forces for c in group]))
             else:
                 pool += [_records(flat_json.thrust_keys(len(u)), c.t, u.reshape(1, -1))[0]
                          for c in group for u in c.forces]
+            topics = self._step_topics.get((names, present))
+            if topics is None:
+                topics = self._step_topics[(names, present)] = self._topics_of_step(names, present)
             # a call's messages in the pool: per vessel its /tf, its state, then its forces given
             order = []
             for i in range(n):
                 order += [i, R * n + i] + [2 * R * n + k for k in range(sum(present[:2 * i]), sum(present[:2 * i + 2]))]
-            order = np.array(order)
-            step = np.where(order < R * n, n, np.where(order < 2 * R * n, n, m))
+            order = np.array(order, dtype=np.int64)
+            step = np.where(order < 2 * R * n, n, m)
             for r, c in enumerate(group):
-                c.messages = [pool[k] for k in (order + r * step).tolist()]
+                c.messages = [(topic, kind, pool[k]) for (topic, kind), k in zip(topics, (order + r * step).tolist())]
 
-    def _write_step(self, call: _Step) -> None:
-        if call.messages is None:
-            self._render_steps([call])
-        names, present = call.key[:2]
-        topics = self._step_topics.get((names, present))
-        if topics is None:
-            topics = []
-            for i, name in enumerate(names):
-                _, state, thrust, applied = self._vessel(name)
-                topics += [("/tf", "tf"), (state, "testbed.VesselState")]
-                topics += [tk for tk, p in zip(((thrust, "testbed.Thrust"), (applied, "testbed.ThrustApplied")),
-                                              present[2 * i:2 * i + 2]) if p]
-            self._step_topics[(names, present)] = topics
-        ns = sim_time_to_ns(call.t)
-        outs, out = self._outs, self._out
-        for (topic, kind), data in zip(topics, call.messages):
-            (outs.get(topic) or out(topic, kind))(data, ns)
+    def _topics_of_step(self, names: tuple, present: tuple) -> list[tuple[str, str]]:
+        """(topic, kind) of each message of a log_step call, in order."""
+        topics = []
+        for i, name in enumerate(names):
+            _, state, thrust, applied = self._vessel(name)
+            topics += [("/tf", "tf"), (state, "testbed.VesselState")]
+            topics += [tk for tk, p in zip(((thrust, "testbed.Thrust"), (applied, "testbed.ThrustApplied")),
+                                          present[2 * i:2 * i + 2]) if p]
+        return topics
 
     def log_plan(
         self,
@@ -683,14 +719,13 @@ class RunLog:
         """
         if self._closed:
             return
-        self._queue(self._write_plan, _Plan(
+        self._queue(self._write_call, _Plan(
             float(t), str(vessel), np.array(reference, dtype=float).reshape(-1, 3),
             np.array(predicted, dtype=float).reshape(-1, 2),
             None if global_reference is None else np.array(global_reference, dtype=float).reshape(-1, 3)))
 
     def _render_plans(self, plans: list[_Plan]) -> None:
-        """The messages of queued :meth:`log_plan` calls, rendered together: the scenes in
-        one batch, the records in one per shape of plan."""
+        """The scenes of the calls in one batch, their records in one per shape of plan."""
         lines, xy = [], []
         for p in plans:
             lines.append([])
@@ -718,14 +753,7 @@ class RunLog:
             for i, data in zip(members, out):
                 records[i] = data
         for p, scene, record in zip(plans, scenes, records):
-            p.messages = (scene, record)
-
-    def _write_plan(self, call: _Plan) -> None:
-        if call.messages is None:
-            self._render_plans([call])
-        ns = sim_time_to_ns(call.t)
-        self._emit(f"/{call.vessel}/plan", "scene", call.messages[0], ns)
-        self._emit(f"/{call.vessel}/reference", "testbed.Reference", call.messages[1], ns)
+            p.messages = [(f"/{p.vessel}/plan", "scene", scene), (f"/{p.vessel}/reference", "testbed.Reference", record)]
 
     def log_solver(self, t: float, vessel: str, component: str, diag: Mapping[str, Any]) -> None:
         """JSON /<vessel>/solver/<component>: solve_time_ms, iterations, status, fallback,
@@ -733,23 +761,26 @@ class RunLog:
         if self._closed:
             return
         status = diag.get("status")
-        fields = (float(t), diag.get("solve_time_ms"), diag.get("iterations"),
-                  None if status is None else str(status), bool(diag.get("fallback", False)),
-                  bool(diag.get("failed", False)))
+        fields = (diag.get("solve_time_ms"), diag.get("iterations"), None if status is None else str(status),
+                  bool(diag.get("fallback", False)), bool(diag.get("failed", False)))
         topic = f"/{vessel}/solver/{component}"
-        if _SOLVER_KEYS.issuperset(diag) and isinstance(fields[1], _SCALARS) and isinstance(fields[2], _SCALARS):
-            self._queue(self._write_solver, topic, fields)
+        if (_SOLVER_KEYS.issuperset(diag) and (fields[0] is None or type(fields[0]) is float)
+                and flat_json.solver_tail(*fields[1:]) is not None):
+            self._queue(self._write_call, _Solver(float(t), topic, fields))
         else:                   # further keys, or values of other types: the generic path
-            msg = dict(zip(_SOLVER_FIELDS, fields))
+            msg = dict(zip(_SOLVER_FIELDS, (float(t), *fields)))
             for k, v in diag.items():
                 msg.setdefault(str(k), v)
             self._queue_json(topic, "testbed.SolverDiagnostics", t, msg)
 
-    def _write_solver(self, topic: str, fields: tuple) -> None:
-        data = flat_json.solver(*fields)
-        if data is None:        # a bool for a number
-            data = _dumps(dict(zip(_SOLVER_FIELDS, fields)))
-        self._emit(topic, "testbed.SolverDiagnostics", data, sim_time_to_ns(fields[0]))
+    def _render_solvers(self, calls: list[_Solver]) -> None:
+        """The times and solve times of the calls in one rendering; the rest of each record
+        (iterations, status, flags) by flat_json.solver_tail."""
+        st = [c.fields[0] for c in calls]
+        heads = _records(("solve_time_ms",), np.array([c.t for c in calls]),
+                         np.array([math.nan if v is None else v for v in st]).reshape(-1, 1))
+        for c, h in zip(calls, heads):
+            c.messages = [(c.topic, "testbed.SolverDiagnostics", h[:-1] + flat_json.solver_tail(*c.fields[1:]))]
 
     def log_estimate(self, t: float, vessel: str, eta, nu, position_sigma: float) -> None:
         """JSON /<vessel>/estimate: the agent's navigation estimate (sensors on)."""
@@ -757,11 +788,7 @@ class RunLog:
             return
         e = (np.asarray(eta, dtype=float).reshape(3).tolist() + np.asarray(nu, dtype=float).reshape(3).tolist()
              + [float(position_sigma)])
-        self._queue(self._write_flat, f"/{vessel}/estimate", "testbed.Estimate", float(t), _ESTIMATE_KEYS, e)
-
-    def _write_flat(self, topic: str, schema_name: str, t: float, keys: tuple[str, ...], values: list) -> None:
-        self._emit(topic, schema_name, (flat_json.head(t) + flat_json.tail(keys, values)).encode("ascii"),
-                   sim_time_to_ns(t))
+        self._queue(self._write_call, _Flat(float(t), f"/{vessel}/estimate", "testbed.Estimate", _ESTIMATE_KEYS, e))
 
     def log_error(self, t: float, vessel: str, position_error, heading_error, heading_reference,
                   guidance_error) -> None:
@@ -769,17 +796,22 @@ class RunLog:
         if self._closed:
             return
         values = (position_error, heading_error, heading_reference, guidance_error)
-        if all(isinstance(v, _SCALARS) for v in values):
-            self._queue(self._write_error, f"/{vessel}/error", float(t), values)
-        else:
+        if all(v is None or isinstance(v, float) for v in values):
+            self._queue(self._write_call, _Flat(float(t), f"/{vessel}/error", "testbed.TrackingError", _ERROR_KEYS,
+                                                [math.nan if v is None else float(v) for v in values]))
+        else:                   # integers (written as such) or other types: the generic path
             self._queue_json(f"/{vessel}/error", "testbed.TrackingError", t,
                              {"t": float(t), **dict(zip(_ERROR_KEYS, values))})
 
-    def _write_error(self, topic: str, t: float, values: tuple) -> None:
-        data = flat_json.numbers(t, _ERROR_KEYS, values)
-        if data is None:        # a bool for a number
-            data = _dumps({"t": t, **dict(zip(_ERROR_KEYS, values))})
-        self._emit(topic, "testbed.TrackingError", data, sim_time_to_ns(t))
+    def _render_flat(self, calls: list[_Flat]) -> None:
+        """The calls with the same keys in one rendering."""
+        groups: dict[tuple, list[_Flat]] = {}
+        for c in calls:
+            groups.setdefault(c.keys, []).append(c)
+        for keys, group in groups.items():
+            out = _records(keys, np.array([c.t for c in group]), np.array([c.values for c in group]))
+            for c, data in zip(group, out):
+                c.messages = [(c.topic, c.schema, data)]
 
     def log_kpis(self, t: float, kpis: Mapping[str, Any]) -> None:
         """JSON /kpis: {t, <kpi>: value, ...}."""
