@@ -82,9 +82,10 @@ class McapObserver(Observer):
 
     def on_record(self, sim, t: float) -> None:
         st = sim.states()
-        plant = sim.plant
-        self.log.log_step(t, {n: {"eta": st[n][0], "nu": st[n][1], "u": plant.thrust(n),
-                                  "u_applied": plant.thrust_actual(n)} for n in sim.names})
+        plant, names = sim.plant, sim.names
+        self.log.log_vessels(t, names, np.array([st[n][0] for n in names]), np.array([st[n][1] for n in names]),
+                             np.array([plant.thrust(n) for n in names]),
+                             np.array([plant.thrust_actual(n) for n in names]))
 
     def on_vessel_control(self, sim, t, name, out, u, solve_s) -> None:
         log = self.log

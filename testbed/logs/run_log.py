@@ -658,6 +658,22 @@ class RunLog:
                                             .reshape(n, 3), np.array([s["nu"] for s in rows], dtype=float).reshape(n, 3),
                                             forces, present))
 
+    def log_vessels(self, t: float, names: Sequence[str], eta: np.ndarray, nu: np.ndarray,
+                    u: np.ndarray | None = None, u_applied: np.ndarray | None = None) -> None:
+        """:meth:`log_step` of arrays, row i for vessel ``names[i]``: ``eta`` and ``nu`` (n, 3),
+        ``u`` and ``u_applied`` (n, thrusters) or None. The arrays are kept, not copied, until
+        the messages are written: pass arrays that nothing changes afterwards."""
+        if self._closed:
+            return
+        n = len(names)
+        eta, nu = np.asarray(eta, dtype=float).reshape(n, 3), np.asarray(nu, dtype=float).reshape(n, 3)
+        given = [f for f in (u, u_applied) if f is not None]
+        forces = np.empty((n * len(given), given[0].shape[1] if given else 0))
+        for k, f in enumerate(given):
+            forces[k::len(given)] = f
+        self._queue(self._write_call, _Step(float(t), tuple(names), eta, nu, forces,
+                                            (u is not None, u_applied is not None) * n))
+
     def _render_steps(self, steps: list[_Step]) -> None:
         """Batches of the calls with the same vessels and thrusters: their states, forces and
         transforms in one rendering each."""
