@@ -333,13 +333,14 @@ def _records(keys: tuple[str, ...], t, values: np.ndarray) -> list[bytes]:
 class _Call:
     """A queued ``log_*`` call whose messages are rendered together with the other queued
     calls of its kind (:meth:`RunLog._write_queued`): its time, its inputs (copies) and,
-    once rendered, its messages, (topic, kind, bytes) each."""
+    once rendered, its messages and their (topic, kind)."""
 
-    __slots__ = ("t", "messages")
+    __slots__ = ("t", "topics", "messages")
 
     def __init__(self, t: float) -> None:
         self.t = t
-        self.messages: list[tuple[str, str, bytes]] | None = None
+        self.topics: list[tuple[str, str]] = []
+        self.messages: list[bytes] | None = None
 
 
 class _Step(_Call):
@@ -438,8 +439,10 @@ class RunLog:
         self._outs: dict[str, Any] = {}
         #: per vessel: its topics and /tf frame ids, encoded once (:meth:`_vessel`)
         self._vessels: dict[str, tuple] = {}
-        #: (vessels, thrust present) -> the (topic, kind) of each message of a log_step call
-        self._step_topics: dict[tuple, list] = {}
+        #: (vessels, thrust present, calls) -> :meth:`_step_layout`
+        self._step_layouts: dict[tuple, tuple] = {}
+        #: vessel -> the topics of its plan
+        self._plan_topics: dict[str, list[tuple[str, str]]] = {}
         #: how the queued calls of each kind are rendered, together
         self._render = {_Step: self._render_steps, _Plan: self._render_plans, _Solver: self._render_solvers,
                         _Flat: self._render_flat}
@@ -511,7 +514,7 @@ class RunLog:
             self._render[type(call)]([call])
         ns = sim_time_to_ns(call.t)
         outs, out = self._outs, self._out
-        for topic, kind, data in call.messages:
+        for (topic, kind), data in zip(call.topics, call.messages):
             (outs.get(topic) or out(topic, kind))(data, ns)
 
     def _queue_json(self, topic: str, schema_name: str, t: float, msg: dict) -> None:
@@ -697,27 +700,27 @@ class RunLog:
             else:
                 pool += [_records(flat_json.thrust_keys(len(u)), c.t, u.reshape(1, -1))[0]
                          for c in group for u in c.forces]
-            topics = self._step_topics.get((names, present))
-            if topics is None:
-                topics = self._step_topics[(names, present)] = self._topics_of_step(names, present)
-            # a call's messages in the pool: per vessel its /tf, its state, then its forces given
-            order = []
-            for i in range(n):
-                order += [i, R * n + i] + [2 * R * n + k for k in range(sum(present[:2 * i]), sum(present[:2 * i + 2]))]
-            order = np.array(order, dtype=np.int64)
-            step = np.where(order < 2 * R * n, n, m)
-            for r, c in enumerate(group):
-                c.messages = [(topic, kind, pool[k]) for (topic, kind), k in zip(topics, (order + r * step).tolist())]
+            layout = self._step_layouts.get((names, present, R))
+            if layout is None:
+                layout = self._step_layouts[(names, present, R)] = self._step_layout(names, present, R)
+            topics, where = layout
+            for c, idx in zip(group, where):
+                c.topics, c.messages = topics, [pool[k] for k in idx]
 
-    def _topics_of_step(self, names: tuple, present: tuple) -> list[tuple[str, str]]:
-        """(topic, kind) of each message of a log_step call, in order."""
-        topics = []
+    def _step_layout(self, names: tuple, present: tuple, calls: int) -> tuple[list, list[list[int]]]:
+        """The (topic, kind) of each message of a log_step call, in order, and where the
+        messages of each of ``calls`` calls rendered together are in their pool (all
+        transforms, all states, all forces given, call after call)."""
+        topics, first = [], []
+        n, m = len(names), sum(present)
         for i, name in enumerate(names):
             _, state, thrust, applied = self._vessel(name)
             topics += [("/tf", "tf"), (state, "testbed.VesselState")]
             topics += [tk for tk, p in zip(((thrust, "testbed.Thrust"), (applied, "testbed.ThrustApplied")),
                                           present[2 * i:2 * i + 2]) if p]
-        return topics
+            first += [(i, n), (calls * n + i, n)]
+            first += [(2 * calls * n + k, m) for k in range(sum(present[:2 * i]), sum(present[:2 * i + 2]))]
+        return topics, [[k + r * step for k, step in first] for r in range(calls)]
 
     def log_plan(
         self,
@@ -769,7 +772,11 @@ class RunLog:
             for i, data in zip(members, out):
                 records[i] = data
         for p, scene, record in zip(plans, scenes, records):
-            p.messages = [(f"/{p.vessel}/plan", "scene", scene), (f"/{p.vessel}/reference", "testbed.Reference", record)]
+            topics = self._plan_topics.get(p.vessel)
+            if topics is None:
+                topics = self._plan_topics[p.vessel] = [(f"/{p.vessel}/plan", "scene"),
+                                                        (f"/{p.vessel}/reference", "testbed.Reference")]
+            p.topics, p.messages = topics, [scene, record]
 
     def log_solver(self, t: float, vessel: str, component: str, diag: Mapping[str, Any]) -> None:
         """JSON /<vessel>/solver/<component>: solve_time_ms, iterations, status, fallback,
@@ -796,7 +803,7 @@ class RunLog:
         heads = _records(("solve_time_ms",), np.array([c.t for c in calls]),
                          np.array([math.nan if v is None else v for v in st]).reshape(-1, 1))
         for c, h in zip(calls, heads):
-            c.messages = [(c.topic, "testbed.SolverDiagnostics", h[:-1] + flat_json.solver_tail(*c.fields[1:]))]
+            c.topics, c.messages = [(c.topic, "testbed.SolverDiagnostics")], [h[:-1] + flat_json.solver_tail(*c.fields[1:])]
 
     def log_estimate(self, t: float, vessel: str, eta, nu, position_sigma: float) -> None:
         """JSON /<vessel>/estimate: the agent's navigation estimate (sensors on)."""
@@ -827,7 +834,7 @@ class RunLog:
         for keys, group in groups.items():
             out = _records(keys, np.array([c.t for c in group]), np.array([c.values for c in group]))
             for c, data in zip(group, out):
-                c.messages = [(c.topic, c.schema, data)]
+                c.topics, c.messages = [(c.topic, c.schema)], [data]
 
     def log_kpis(self, t: float, kpis: Mapping[str, Any]) -> None:
         """JSON /kpis: {t, <kpi>: value, ...}."""
