@@ -1,7 +1,8 @@
 """JSON records of float arrays rendered by compiled code (issue 15, item 3).
 
-The run log's busiest JSON channels (testbed/logs/run_log.py: /<vessel>/state, /thrust and
-/thrust_applied at the log rate, /<vessel>/reference per control instant) are numbers only.
+The run log's busiest JSON records (testbed/logs/run_log.py: /<vessel>/state, /thrust and
+/thrust_applied at the log rate; /<vessel>/reference, /estimate, /error and the time and
+solve time of /solver/<component> per control instant) are numbers only.
 Written by Python, each number costs a ``float.__repr__`` (David Gay's dtoa, ~0.4 us) and
 each record a handful of string operations. Here a record is a :class:`Template` (literal
 text around runs of numbers) and :func:`render` writes many records of one template at
@@ -14,11 +15,13 @@ integers, else ``1.5e-07`` / ``1e+16``); non-finite numbers as ``null``.
 
 The bytes are *identical* to testbed/logs/flat_json.py's (and the generic
 ``json.dumps``'s): ``tests/test_log_encoding.py`` compares every number's text with
-``float.__repr__`` on a million random doubles and on the edge cases (powers of two and ten,
-the notation boundaries, the largest and smallest normal numbers), and whole records with
-flat_json. Subnormal numbers (below 2.2e-308, where Schubfach's shortest decimal may differ
-in length rules) are left to Python: :func:`render` returns None and the caller takes
-flat_json.
+``float.__repr__`` on 300 000 random bit patterns and on the edge cases (powers of two and
+ten, the notation boundaries, integers, the largest and smallest normal numbers), and whole
+records with the generic path (4.5 million random doubles agreed when this was written).
+Subnormal numbers (below 2.2e-308, where Java's rules for the shortest decimal differ from
+Python's) are left to Python: :func:`render` returns None and the caller takes flat_json.
+The compiled functions are cached by numba beside this file (the first import compiles them,
+a few seconds once).
 """
 
 from __future__ import annotations

@@ -1,13 +1,14 @@
-"""Compact JSON encoders of the run log's flat messages (issue 15, item 3).
+"""Compact JSON encoders of the run log's flat messages, in Python (issue 15, item 3).
 
 The log's JSON channels (testbed/logs/run_log.py ``SCHEMAS``) carry flat records: a time and
 a handful of numbers (states, thrust, tracking errors, estimates), a solver record (numbers,
 an integer, a string and two flags) and the horizon of a plan (a few arrays of numbers). The
 generic path turns each message into plain Python with a recursive walk (``_jsonable``) and
 then ``json.dumps``; these encoders write the same records straight from their fields with a
-precompiled template per key set, so a message costs a few string operations. A flat record
-is written as :func:`head` (its time, shared by the records of one instant) and :func:`tail`
-(its numbers, kept while they repeat).
+precompiled template per key set. The run log renders most records with compiled code
+(testbed/logs/fast_json.py); these are its Python counterparts for what that leaves
+(records with a subnormal number) and the parts it does not render (the end of a solver
+record, :func:`solver_tail`, kept per distinct value).
 
 The bytes are *identical* to the generic path's ``json.dumps(_jsonable(msg),
 separators=(",", ":"))`` (floats by ``float.__repr__``, non-finite numbers as ``null``,

@@ -18,14 +18,27 @@ Conventions
   :func:`testbed.logs.log_reader.read_run` subtracts the offset again.
 * Each log has its own :class:`foxglove.Context`, so several logs can be written in one process.
 
+Writing
+-------
+A ``log_*`` call takes its inputs (copied; :meth:`RunLog.log_vessels` keeps its arrays) and
+queues the call; :meth:`RunLog.flush` (once per simulated second in a run) and
+:meth:`RunLog.close` encode the queued calls and write their messages, in the order of the
+calls, so the file is the one writing each call at once would give. Encoding in batches is
+what makes the log cheap: the calls of one kind are rendered together, the JSON records of
+floats (states, thrust, plans, estimates, tracking errors, solve times) by compiled code
+(testbed/logs/fast_json.py), the /tf transforms and the plans' scenes as protobuf bytes
+(testbed/logs/foxglove_pb.py), both byte for byte what the generic path (``json.dumps``) and
+the SDK's ``encode()`` write. Every channel takes the encoded bytes (:func:`make_channel`).
+With a live view attached, or ``_MAX_QUEUED`` calls queued, the messages are written at once.
+
 Flushing and crashes
 --------------------
 Messages are collected into zstd-compressed chunks of at most ``CHUNK_SIZE`` uncompressed bytes.
-:meth:`RunLog.flush` closes the current chunk and flushes the file, so everything logged before
-it is on disk as complete, CRC-protected chunks; after a SIGKILL only the data logged since the
-last flush (plus possibly a partly written chunk at the tail) is lost, and
-:func:`testbed.logs.log_reader.read_run` reads up to the damaged tail. Metadata and attachments are
-written (and flushed) when the log is opened.
+:meth:`RunLog.flush` writes the queued messages, closes the current chunk and flushes the file,
+so everything logged before it is on disk as complete, CRC-protected chunks; after a SIGKILL
+only the data logged since the last flush (plus possibly a partly written chunk at the tail) is
+lost, and :func:`testbed.logs.log_reader.read_run` reads up to the damaged tail. Metadata and
+attachments are written (and flushed) when the log is opened.
 """
 
 from __future__ import annotations
@@ -375,8 +388,8 @@ class _Flat(_Call):
 
 
 class _Solver(_Call):
-    """A solver record whose solve time is a float or None (iterations, status and flags as
-    flat_json.solver takes them)."""
+    """A solver record whose solve time is a float or None, its other fields (iterations,
+    status, flags) of the types flat_json.solver_tail takes."""
 
     __slots__ = ("topic", "fields")
 
