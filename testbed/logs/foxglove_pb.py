@@ -27,9 +27,9 @@ _F64 = struct.Struct("<d").pack
 
 
 def _varint(n: int) -> bytes:
+    if 0 <= n < 0x4000:                 # lengths: one or two bytes
+        return bytes((n,)) if n < 0x80 else bytes(((n & 0x7F) | 0x80, n >> 7))
     n &= 0xFFFF_FFFF_FFFF_FFFF          # int64 in two's complement, as protobuf has it
-    if n < 0x80:
-        return bytes((n,))
     out = bytearray()
     while n >= 0x80:
         out.append((n & 0x7F) | 0x80)

@@ -43,7 +43,7 @@ class McapObserver(Observer):
         self.log = None
         self.layout = layout
         self._last_flush = 0.0
-        self._ref_next: dict[str, np.ndarray] = {}
+        self._ref_next: dict[str, list[float]] = {}
         self._bounds = None
         self._layout_written = False
 
@@ -101,19 +101,21 @@ class McapObserver(Observer):
         if est is not None:
             log.log_estimate(t, name, est.eta, est.nu, est.position_sigma)
         # the KPIs' terms (testbed/sim/kpis.py) at this instant, from the true pose
-        eta = sim.vessel_state(name)[0]
+        x, y, psi = sim.vessel_state(name)[0].tolist()
         prev = self._ref_next.get(name)
-        ref_next = ref[min(1, len(ref) - 1)]
-        glob_next = gref[min(1, len(gref) - 1)]
+        ref_next = np.asarray(ref[min(1, len(ref) - 1)], dtype=float).tolist()
+        glob_next = np.asarray(gref[min(1, len(gref) - 1)], dtype=float).tolist()
+        dx, dy = [ref_next[0] - glob_next[0]], [ref_next[1] - glob_next[1]]
+        if prev is not None:
+            dx.append(x - prev[0])
+            dy.append(y - prev[1])
+        dist = np.hypot(dx, dy).tolist()    # guidance error, position error
         if prev is None:
             pos_err = head_err = head_ref = None
         else:
-            pos_err = float(np.hypot(eta[0] - prev[0], eta[1] - prev[1]))
-            head_err = _wrap(float(eta[2] - prev[2]))
-            head_ref = float(prev[2])
-        log.log_error(t, name, pos_err, head_err, head_ref,
-                      float(np.hypot(ref_next[0] - glob_next[0], ref_next[1] - glob_next[1])))
-        self._ref_next[name] = np.array(ref_next, dtype=float)
+            pos_err, head_err, head_ref = dist[1], _wrap(psi - prev[2]), prev[2]
+        log.log_error(t, name, pos_err, head_err, head_ref, dist[0])
+        self._ref_next[name] = ref_next
 
     def on_event(self, sim, event) -> None:
         if self.log is not None:
