@@ -242,6 +242,9 @@ _ESTIMATE_KEYS = ("x", "y", "psi", "u", "v", "r", "position_sigma")
 _ERROR_KEYS = ("position_error", "heading_error", "heading_reference", "guidance_error")
 _SOLVER_FIELDS = ("t", "solve_time_ms", "iterations", "status", "fallback", "failed")
 _SOLVER_KEYS = frozenset(_SOLVER_FIELDS[1:])
+# the types of solve time and iterations whose solver records are rendered (others: generic)
+_FLOAT_OR_NONE = (float, type(None))
+_INT_OR_NONE = (int, type(None))
 
 _LEVELS = {
     "debug": LogLevel.Debug,
@@ -388,8 +391,7 @@ class _Flat(_Call):
 
 
 class _Solver(_Call):
-    """A solver record whose solve time is a float or None, its other fields (iterations,
-    status, flags) of the types flat_json.solver_tail takes."""
+    """A solver record whose solve time is a float or None and iterations an int or None."""
 
     __slots__ = ("topic", "fields")
 
@@ -800,8 +802,7 @@ class RunLog:
         fields = (diag.get("solve_time_ms"), diag.get("iterations"), None if status is None else str(status),
                   bool(diag.get("fallback", False)), bool(diag.get("failed", False)))
         topic = f"/{vessel}/solver/{component}"
-        if (_SOLVER_KEYS.issuperset(diag) and (fields[0] is None or type(fields[0]) is float)
-                and flat_json.solver_tail(*fields[1:]) is not None):
+        if _SOLVER_KEYS.issuperset(diag) and type(fields[0]) in _FLOAT_OR_NONE and type(fields[1]) in _INT_OR_NONE:
             self._queue(self._write_call, _Solver(float(t), topic, fields))
         else:                   # further keys, or values of other types: the generic path
             msg = dict(zip(_SOLVER_FIELDS, (float(t), *fields)))
