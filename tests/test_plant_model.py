@@ -210,3 +210,16 @@ def test_vectorised_clearance_equals_the_pointwise_one():
         np.testing.assert_allclose(cmap.clearances(P), pointwise, rtol=0, atol=1e-12)
         if inside:                                   # the sign inside an obstacle is kept
             assert (pointwise[-len(inside):] < 0).all()
+
+
+def test_thrusts_of_all_vessels_are_the_per_vessel_ones(vessel_params):
+    pl = Plant([(f"v{i}", vessel_params) for i in range(3)])
+    for i in range(3):
+        pl.set_thrust(f"v{i}", [1.0 + i, -2.0, 0.5 * i, 3.0])
+    pl.step(5)
+    names = ["v2", "v0", "v1"]
+    u, produced = pl.thrusts(names)
+    assert u.shape == produced.shape == (3, 4)
+    for k, n in enumerate(names):
+        np.testing.assert_array_equal(u[k], pl.thrust(n))
+        np.testing.assert_array_equal(produced[k], pl.thrust_actual(n))

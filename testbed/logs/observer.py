@@ -82,10 +82,9 @@ class McapObserver(Observer):
 
     def on_record(self, sim, t: float) -> None:
         st = sim.states()
-        plant, names = sim.plant, sim.names
+        names = sim.names
         self.log.log_vessels(t, names, np.array([st[n][0] for n in names]), np.array([st[n][1] for n in names]),
-                             np.array([plant.thrust(n) for n in names]),
-                             np.array([plant.thrust_actual(n) for n in names]))
+                             *sim.plant.thrusts(names))
 
     def on_vessel_control(self, sim, t, name, out, u, solve_s) -> None:
         log = self.log

@@ -78,6 +78,7 @@ class Plant:
             self._vadr.append(np.array([m.jnt_dofadr[j] for j in jids]))
             self._act.append(np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{n}/u{k}")
                                        for k in (1, 2, 3, 4)]))
+        self._act_rows: dict[tuple, np.ndarray] = {}     # vessels -> their actuators, (n, 4) (thrusts)
         # 6-DOF option: (Z, pitch, roll) qpos and dof addresses per vessel
         self._qadr6, self._vadr6 = [], []
         if options.six_dof:
@@ -293,6 +294,15 @@ class Plant:
     def thrust_actual(self, name: str) -> np.ndarray:
         """Force each thruster produces now, N (after dynamics, asymmetry and faults)."""
         return self.data.actuator_force[self._act[self._index[name]]].copy()
+
+    def thrusts(self, names) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`thrust` and :meth:`thrust_actual` of the vessels ``names`` at once: the
+        commanded and the produced force per thruster, (n, 4) N each (copies)."""
+        names = tuple(names)
+        rows = self._act_rows.get(names)
+        if rows is None:
+            rows = self._act_rows[names] = np.array([self._act[self._index[n]] for n in names]).reshape(len(names), 4)
+        return self.data.ctrl[rows], self.data.actuator_force[rows]
 
     def thrust_wrench_map(self, name: str) -> np.ndarray:
         """Eq. (32) as the compiled model realises it: (3, 4) body NED wrench per N."""
