@@ -8,7 +8,7 @@ then ``json.dumps``; these encoders write the same records straight from their f
 precompiled template per key set. The run log renders most records with compiled code
 (testbed/logs/fast_json.py); these are its Python counterparts for what that leaves
 (records with a subnormal number) and the parts it does not render (the end of a solver
-record, :func:`solver_tail`, kept per distinct value).
+record, :func:`solver_tail`, which the run log keeps per distinct value).
 
 The bytes are *identical* to the generic path's ``json.dumps(_jsonable(msg),
 separators=(",", ":"))`` (floats by ``float.__repr__``, non-finite numbers as ``null``,
@@ -114,25 +114,15 @@ def plan(t: float, ref, pred, glob) -> bytes:
             % (num(t), cols[0], cols[1], cols[2] if glob is not None else "null")).encode("ascii")
 
 
-_SOLVER_TAILS: dict[tuple, bytes] = {}
-
-
 def solver_tail(iterations, status: str | None, fallback: bool, failed: bool) -> bytes | None:
     """The end of a solver record (testbed.SolverDiagnostics) after its solve time,
     ``,"iterations":..,"status":..,"fallback":..,"failed":..}``, when the fields have the usual
-    types (an integer or None, a str or None, two bools); else None. Kept per distinct value
-    (a solver repeats a few)."""
+    types (an integer or None, a str or None, two bools); else None."""
     if type(fallback) is not bool or type(failed) is not bool or not (status is None or type(status) is str):
         return None
     it_s = None if type(iterations) is bool else scalar(iterations)
     if it_s is None:
         return None
-    key = (it_s, status, fallback, failed)
-    tail = _SOLVER_TAILS.get(key)
-    if tail is None:
-        if len(_SOLVER_TAILS) >= 4096:
-            _SOLVER_TAILS.clear()
-        tail = _SOLVER_TAILS[key] = (',"iterations":%s,"status":%s,"fallback":%s,"failed":%s}' % (
-            it_s, "null" if status is None else _json_str(status), "true" if fallback else "false",
-            "true" if failed else "false")).encode("ascii")
-    return tail
+    return (',"iterations":%s,"status":%s,"fallback":%s,"failed":%s}' % (
+        it_s, "null" if status is None else _json_str(status), "true" if fallback else "false",
+        "true" if failed else "false")).encode("ascii")

@@ -456,8 +456,11 @@ class RunLog:
         self._vessels: dict[str, tuple] = {}
         #: (vessels, thrust present, calls) -> :meth:`_step_layout`
         self._step_layouts: dict[tuple, tuple] = {}
-        #: vessel -> the topics of its plan
+        #: vessel -> the topics of its plan; solver topic -> its topics
         self._plan_topics: dict[str, list[tuple[str, str]]] = {}
+        self._solver_topics: dict[str, list[tuple[str, str]]] = {}
+        #: (iterations, status, fallback, failed) -> the end of a solver record (a solver repeats a few)
+        self._solver_tails: dict[tuple, bytes] = {}
         #: how the queued calls of each kind are rendered, together
         self._render = {_Step: self._render_steps, _Plan: self._render_plans, _Solver: self._render_solvers,
                         _Flat: self._render_flat}
@@ -816,8 +819,17 @@ class RunLog:
         st = [c.fields[0] for c in calls]
         heads = _records(("solve_time_ms",), np.array([c.t for c in calls]),
                          np.array([math.nan if v is None else v for v in st]).reshape(-1, 1))
+        tails, topics = self._solver_tails, self._solver_topics
+        if len(tails) > 4096:
+            tails.clear()
         for c, h in zip(calls, heads):
-            c.topics, c.messages = [(c.topic, "testbed.SolverDiagnostics")], [h[:-1] + flat_json.solver_tail(*c.fields[1:])]
+            tail = tails.get(c.fields[1:])
+            if tail is None:
+                tail = tails[c.fields[1:]] = flat_json.solver_tail(*c.fields[1:])
+            topic = topics.get(c.topic)
+            if topic is None:
+                topic = topics[c.topic] = [(c.topic, "testbed.SolverDiagnostics")]
+            c.topics, c.messages = topic, [h[:-1] + tail]
 
     def log_estimate(self, t: float, vessel: str, eta, nu, position_sigma: float) -> None:
         """JSON /<vessel>/estimate: the agent's navigation estimate (sensors on)."""
