@@ -363,12 +363,13 @@ class _Step(_Call):
     """log_step: the vessels' poses and velocities (n, 3), the forces given (u, u_applied
     per vessel: (m, L) or, of different lengths, a list)."""
 
-    __slots__ = ("names", "eta", "nu", "forces", "present", "key")
+    __slots__ = ("eta", "nu", "forces", "key")
 
     def __init__(self, t: float, names: tuple, eta: np.ndarray, nu: np.ndarray, forces, present: tuple) -> None:
         super().__init__(t)
-        self.names, self.eta, self.nu, self.forces, self.present = names, eta, nu, forces, present
-        #: the calls rendered in one batch share vessels, forces given and their lengths
+        self.eta, self.nu, self.forces = eta, nu, forces
+        #: what the calls rendered in one batch share: vessels, forces given (u and u_applied
+        #: per vessel), their length ((L,) for an array of forces, each one's for a list)
         self.key = (names, present, forces.shape[1:] if isinstance(forces, np.ndarray) else tuple(map(len, forces)))
 
 
