@@ -65,7 +65,10 @@ def _run(agents, x, steps):
 def test_two_agents_formation_on_design_model():
     route = Route(np.array([[0.0, 0.0], [200.0, 0.0]]), speed=0.5)
     generous = LocalPlannerSettings(time_limit=60.0)   # results must not depend on CPU speed
-    leader = Agent("L", LeaderPlanner(route), StubController(3, with_prediction=True),
+    # the leader knows its fleet (as testbed/scenario/build.py makes it): the follower yields
+    # to it, so it holds its plan and keeps no extra distance from it (plan_consistency,
+    # neighbour margin). Without a fleet map the pair has no order and both keep the extra.
+    leader = Agent("L", LeaderPlanner(route, fleets={"F": "L"}, vessel_id="L"), StubController(3, with_prediction=True),
                    LocalPlanner(generous), static_points=np.array([[12.0, 0.4]]))
     follower = Agent("F", FollowerPlanner("L", FollowerSettings(headway=5.0, offset=2.0)),
                      StubController(3), LocalPlanner(generous))
@@ -207,8 +210,10 @@ def test_neighbour_margin_is_the_measured_prediction_error():
     out = b.step(obs, [_stopped_msg("B", 0.5, [3.0, 0.0])], 0.5)    # 1 m off, capped 0.8
     assert b.neighbour_margins(0.5)["B"] == pytest.approx(0.8, abs=1e-12)
     d = np.linalg.norm(out.reference[1:, :2] - np.array([3.0, 0.0]), axis=1)
-    assert d.min() >= 1.5 + 0.4 + 0.8 - 1e-6                      # d_safe + margin + extra
-    assert d.min() <= 1.5 + 0.4 + 0.8 + 0.3                       # and it does come up to it
+    # B has no fleet, so no rule orders the pair: the plan-consistency bound c adds to the extra
+    c_ = b.local_planner.settings.plan_consistency
+    assert d.min() >= 1.5 + 0.4 + 0.8 + c_ - 1e-6                 # d_safe + margin + extra + c
+    assert d.min() <= 1.5 + 0.4 + 0.8 + c_ + 0.3                  # and it does come up to it
     c = agent(neighbour_margin="none")
     c.step(obs, [_stopped_msg("B", 0.0, [10.0, 3.0])], 0.0)
     c.step(obs, [_stopped_msg("B", 0.5, [10.7, 3.0])], 0.5)
