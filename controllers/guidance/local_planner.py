@@ -306,8 +306,9 @@ class LocalPlannerSettings:
     """Obvious sides: where the shifted previous plan (or the clipped reference) clears a
     point through direction m*, only directions within +-side_window of m* stay free
     (-1 = all directions, exact). A restriction, so safety is kept; in [-1, 16]."""
-    plan_consistency: float = 0.5
-    """Consistency with the shared plan, m (>= 0; 0 = off, the paper's form), an extension for
+    plan_consistency: float = 0.0
+    """Consistency with the shared plan, m (>= 0; 0 = off, the default and the paper's form;
+    0.5 is the value measured in the campaign, README "Formations at scale"), an extension for
     planners that re-plan at the same instant against each other's shared plans (two of them
     can otherwise both move into the space the other's old plan left: campaign_0156). Used
     with ``plan``'s other_priority (``controllers.agent`` asks the guidance's ``priority_over``:
@@ -322,8 +323,12 @@ class LocalPlannerSettings:
     (tests/test_formation_safety.py). When the bound leaves the MILP without a plan it is
     lifted and the MILP solved again before the recovery chain ("consistency lifted"); the
     relaxed and wide re-solves and the braking exits do without it. Measured (README,
-    "Formations at scale"): the campaign's variants that touched with 0 keep apart with 0.5;
-    a symmetric bound (every vessel held, none keeping more) moved the failures to others."""
+    "Formations at scale"): with 0.5 the campaign (seed 0) has 199 of 200 runs without a
+    contact against 197 with 0, and every variant that touched with 0 keeps apart; a
+    symmetric bound (every vessel held, none keeping more) moved the failures to others. Not
+    yet the default: in fault_thruster with the fault at 8 s (tests/test_fidelity.py) the
+    healthy follower, which has right of way over the one with the dead thruster, is held to
+    its plan while the faulty one drifts into it (3 contacts at 29-31 s; none with 0)."""
     max_deviation: float = 4.0
     """Corridor: |p(k+i) - p~(k+i)| <= this per axis (inf-norm), m (> 0); widened per step
     to keep the measured position's reach nonempty. Bounds the reachable set for pruning."""
