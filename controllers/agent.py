@@ -87,6 +87,11 @@ class AgentSettings:
     count, s (> 0)."""
     neighbour_margin_max: float = 1.0
     """"measured": cap of the extra distance, m (>= 0)."""
+    priority_error_limit: float | None = None
+    """With the planner's ``plan_consistency``: a vessel that yields to this one but whose
+    measured prediction error (``neighbour_margin = "measured"``, last window, uncapped) is at
+    least this, m, is planned around as one this vessel yields to (it is not held for it and
+    keeps the extra from it); None = off."""
 
     def __post_init__(self) -> None:
         check_bool(self, "local_planner")
@@ -99,6 +104,8 @@ class AgentSettings:
         check_choice(self, "neighbour_margin", ("measured", "none"))
         coerce_float(self, "neighbour_margin_window", 0.0, None, lo_open=True)
         coerce_float(self, "neighbour_margin_max", 0.0, 100.0)
+        if self.priority_error_limit is not None:
+            coerce_float(self, "priority_error_limit", 0.0, 100.0, lo_open=True)
 
 
 def continue_plan(plan_eta: np.ndarray, gref: np.ndarray, min_step: float = 0.02) -> np.ndarray:
@@ -192,6 +199,12 @@ class Agent:
             out[vid] = min(max(errs, default=0.0), st.neighbour_margin_max)
         return out
 
+    def prediction_errors(self, t: float) -> dict[str, float]:
+        """The largest measured prediction error of each other vessel over the last
+        ``neighbour_margin_window`` s (uncapped), m."""
+        w = self.settings.neighbour_margin_window
+        return {vid: max((e for s, e in buf if s >= t - w - 1e-9), default=0.0) for vid, buf in self._pred_err.items()}
+
     def _note_prediction_error(self, old: Message, new: Message, ts: float) -> None:
         """Record how far ``old`` predicted ``new``'s sender would be at ``new``'s stamp."""
         pose = np.asarray(new.pose, dtype=float)[:2]
@@ -258,6 +271,12 @@ class Agent:
             extra = [margins[latest[k].vessel_id] for k in keep]
             priority_over = getattr(self.guidance, "priority_over", None)
             prio = None if priority_over is None else [priority_over(latest[k].vessel_id) for k in keep]
+            if prio is not None and st.priority_error_limit is not None:
+                # a vessel that should yield but is this far off its own predictions cannot be
+                # counted on to plan around this one: this one keeps the extra from it instead
+                errs = self.prediction_errors(t)
+                prio = [-1 if (p > 0 and errs.get(latest[k].vessel_id, 0.0) >= st.priority_error_limit) else p
+                        for p, k in zip(prio, keep)]
             others = [others[k] for k in keep]
             nu = np.asarray(obs.nu, dtype=float)
             c, s = np.cos(eta[2]), np.sin(eta[2])
