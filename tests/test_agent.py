@@ -239,3 +239,23 @@ def test_a_leader_adds_no_neighbour_margin_for_its_own_followers():
     f.step(obs, [_stopped_msg("L", 0.0, [10.0, 3.0])], 0.0)
     f.step(obs, [_stopped_msg("L", 0.5, [10.6, 3.0])], 0.5)
     assert f.neighbour_margins(0.5)["L"] == pytest.approx(0.6, abs=1e-12)   # a follower does
+
+
+def test_priority_error_limit_plans_round_a_vessel_that_cannot_keep_its_word():
+    """A leader has right of way over its follower B (plan_consistency 0.5 m): it keeps only
+    d_safe + margin from B's prediction. B is 1 m off its previous prediction; with
+    priority_error_limit 1.0 m the leader plans round B as a vessel it yields to and keeps the
+    bound's 0.5 m more."""
+    route = Route(np.array([[0.0, 0.0], [60.0, 0.0]]), speed=0.5)
+    obs = Observation(0.0, np.zeros(3), np.zeros(3))
+    dist = {}
+    for lim in (None, 1.0):
+        a = Agent("A", LeaderPlanner(route, fleets={"B": "A"}, vessel_id="A"), StubController(),
+                  LocalPlanner(LocalPlannerSettings(plan_consistency=0.5, time_limit=60.0)),
+                  settings=AgentSettings(priority_error_limit=lim))
+        a.step(obs, [_stopped_msg("B", 0.0, [4.0, 0.0])], 0.0)
+        out = a.step(obs, [_stopped_msg("B", 0.5, [3.0, 0.0])], 0.5)   # 1 m off its prediction
+        assert a.prediction_errors(0.5)["B"] == pytest.approx(1.0, abs=1e-12)
+        dist[lim] = float(np.linalg.norm(out.reference[1:, :2] - np.array([3.0, 0.0]), axis=1).min())
+    assert 1.9 - 1e-6 <= dist[None] <= 1.9 + 0.3, dist          # d_safe + margin, no extra
+    assert 2.4 - 1e-6 <= dist[1.0] <= 2.4 + 0.3, dist           # + the bound's 0.5 m
