@@ -186,17 +186,18 @@ class Agent:
         """A commanded formation change (followers; eq. 14-16 settings, rate-limited)."""
         self.guidance.set_formation(headway=headway, offset=offset)
 
-    def neighbour_margins(self, t: float) -> dict[str, float]:
-        """The extra separation per other vessel at time t (``neighbour_margin``), m."""
+    def neighbour_margins(self, t: float, errors: dict[str, float] | None = None) -> dict[str, float]:
+        """The extra separation per other vessel at time t (``neighbour_margin``), m;
+        ``errors``: ``prediction_errors(t)`` when the caller has it already."""
         st = self.settings
+        errors = self.prediction_errors(t) if errors is None else errors
         out = {}
         right_of_way = getattr(self.guidance, "has_right_of_way_over", None)
         for vid in self._latest:
             if st.neighbour_margin == "none" or (right_of_way is not None and right_of_way(vid)):
                 out[vid] = 0.0        # a vessel that yields to this one by rule: its job
                 continue
-            errs = [e for s, e in self._pred_err.get(vid, ()) if s >= t - st.neighbour_margin_window - 1e-9]
-            out[vid] = min(max(errs, default=0.0), st.neighbour_margin_max)
+            out[vid] = min(errors.get(vid, 0.0), st.neighbour_margin_max)
         return out
 
     def prediction_errors(self, t: float) -> dict[str, float]:
@@ -266,7 +267,8 @@ class Agent:
                                           st.others_extrapolation == "extrapolate"
                                           and t - m.stamp <= st.max_message_age)
                       for m in latest]
-            margins = self.neighbour_margins(t)
+            errors = self.prediction_errors(t)
+            margins = self.neighbour_margins(t, errors)
             keep = [k for k, o in enumerate(others) if np.all(np.isfinite(o))]
             extra = [margins[latest[k].vessel_id] for k in keep]
             priority_over = getattr(self.guidance, "priority_over", None)
@@ -274,8 +276,7 @@ class Agent:
             if prio is not None and st.priority_error_limit is not None:
                 # a vessel that should yield but is this far off its own predictions cannot be
                 # counted on to plan around this one: this one keeps the extra from it instead
-                errs = self.prediction_errors(t)
-                prio = [-1 if (p > 0 and errs.get(latest[k].vessel_id, 0.0) >= st.priority_error_limit) else p
+                prio = [-1 if (p > 0 and errors.get(latest[k].vessel_id, 0.0) >= st.priority_error_limit) else p
                         for p, k in zip(prio, keep)]
             others = [others[k] for k in keep]
             nu = np.asarray(obs.nu, dtype=float)
