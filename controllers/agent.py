@@ -87,11 +87,13 @@ class AgentSettings:
     count, s (> 0)."""
     neighbour_margin_max: float = 1.0
     """"measured": cap of the extra distance, m (>= 0)."""
-    priority_error_limit: float | None = None
+    priority_error_limit: float | None = 1.0
     """With the planner's ``plan_consistency``: a vessel that yields to this one but whose
     measured prediction error (``neighbour_margin = "measured"``, last window, uncapped) is at
     least this, m, is planned around as one this vessel yields to (it is not held for it and
-    keeps the extra from it); None = off."""
+    keeps the extra from it); None = off. 1.0 by measurement (README, "Formations at scale":
+    a vessel that cannot keep to its predictions, e.g. with a dead thruster, is not one to
+    hold a plan for)."""
 
     def __post_init__(self) -> None:
         check_bool(self, "local_planner")

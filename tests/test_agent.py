@@ -245,10 +245,12 @@ def test_priority_error_limit_plans_round_a_vessel_that_cannot_keep_its_word():
     """A leader has right of way over its follower B (plan_consistency 0.5 m): it keeps only
     d_safe + margin from B's prediction. B is 1 m off its previous prediction; with
     priority_error_limit 1.0 m the leader plans round B as a vessel it yields to and keeps the
-    bound's 0.5 m more."""
+    bound's 0.5 m more without being held for B. Without the limit the leader is held for B
+    (B is stopped on its track, so the held plan has no room): the bound is lifted and the
+    lifted plan keeps the 0.5 m more too, but only by way of the lift."""
     route = Route(np.array([[0.0, 0.0], [60.0, 0.0]]), speed=0.5)
     obs = Observation(0.0, np.zeros(3), np.zeros(3))
-    dist = {}
+    dist, status = {}, {}
     for lim in (None, 1.0):
         a = Agent("A", LeaderPlanner(route, fleets={"B": "A"}, vessel_id="A"), StubController(),
                   LocalPlanner(LocalPlannerSettings(plan_consistency=0.5, time_limit=60.0)),
@@ -257,5 +259,8 @@ def test_priority_error_limit_plans_round_a_vessel_that_cannot_keep_its_word():
         out = a.step(obs, [_stopped_msg("B", 0.5, [3.0, 0.0])], 0.5)   # 1 m off its prediction
         assert a.prediction_errors(0.5)["B"] == pytest.approx(1.0, abs=1e-12)
         dist[lim] = float(np.linalg.norm(out.reference[1:, :2] - np.array([3.0, 0.0]), axis=1).min())
-    assert 1.9 - 1e-6 <= dist[None] <= 1.9 + 0.3, dist          # d_safe + margin, no extra
+        status[lim] = out.diagnostics["milp"].status
+    assert "consistency lifted" in status[None], status          # held for B, no room: lifted
+    assert "consistency lifted" not in status[1.0], status       # not held for B at all
+    assert 2.4 - 1e-6 <= dist[None] <= 2.4 + 0.3, dist          # the lift keeps the 0.5 m more
     assert 2.4 - 1e-6 <= dist[1.0] <= 2.4 + 0.3, dist           # + the bound's 0.5 m

@@ -31,9 +31,11 @@ def _run(name, overrides, per_step: bool, monkeypatch):
 
 CASES = {
     # a formation change whose crossing pair touches when the planners trust the shared
-    # predictions (neighbour margin none): 2 vessel contacts in the first 57 s
+    # predictions (neighbour margin none) and no consistency bound: 2 vessel contacts in the
+    # first 57 s
     "contacts": (str(scenarios_dir() / "campaign_failures" / "campaign_0005.yaml"),
-                 ["timing.duration=57", "guidance.agent.neighbour_margin=none"]),
+                 ["timing.duration=57", "guidance.agent.neighbour_margin=none",
+                  "guidance.local_planner.plan_consistency=0"]),
     "field_fault": ("fault_thruster", ["timing.duration=12",
                                        "plant.thruster_faults=[{t: 5.013, vessel: follower1, thruster: 1, kind: dead}]"]),
 }

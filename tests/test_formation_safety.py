@@ -501,7 +501,8 @@ def test_bearing_frame_holds_a_vessel_at_d_safe_on_a_diagonal():
     p0 = np.array([1.45, 1.45, math.pi / 4])
     dev = {}
     for frame in ("axes", "bearing"):
-        lp = LocalPlanner(LocalPlannerSettings(separation_frame=frame, objective_norm="inf"))
+        lp = LocalPlanner(LocalPlannerSettings(separation_frame=frame, objective_norm="inf",
+                                               plan_consistency=0.0))
         plan = lp.plan(p0, ref, TS, other, None)
         assert plan.diagnostics.status == "optimal", (frame, plan.diagnostics.status)
         d = np.linalg.norm(plan.positions[1:], axis=1)
@@ -529,3 +530,26 @@ def test_plan_consistency_is_lifted_when_it_leaves_no_plan():
     assert second.diagnostics.fallback is None
     dC = np.linalg.norm(second.positions[1:] - C[1:], axis=1)
     assert dC.min() >= st.d_safe_vessel + st.margin + st.plan_consistency - 1e-6, dC.min()
+
+
+def test_lifted_plan_keeps_c_more_from_the_vessels_that_yield():
+    """Once the bound is lifted the plan is no longer held within c of what it shared, so it
+    keeps d_safe + margin + c from the vessel that yields to it as well (that vessel planned
+    round the shared plan with only c to spare). B, which yields, waits 4.5 m to the side of the
+    way round C: the lifted plan keeps >= 2.4 m from it (the lift without the extra kept
+    1.9 m: 2.12 m here)."""
+    st = LocalPlannerSettings(plan_consistency=0.5)
+    lp = LocalPlanner(st)
+    t = TS * np.arange(11)
+    ref0 = np.column_stack([1.0 * t, np.zeros(11), np.zeros(11)])
+    B = np.tile(np.array([3.0, -4.5]), (11, 1))
+    first = lp.plan(np.zeros(3), ref0, TS, [B], None, other_priority=[1])
+    C = np.tile(np.array([3.0, 0.0]), (11, 1))
+    ref1 = np.column_stack([0.5 + 1.0 * t, np.zeros(11), np.zeros(11)])
+    second = lp.plan(np.r_[first.positions[1], 0.0], ref1, TS, [B, C], None, other_priority=[1, -1])
+    assert "consistency lifted" in second.diagnostics.status, second.diagnostics.status
+    assert second.diagnostics.fallback is None
+    bound = st.d_safe_vessel + st.margin + st.plan_consistency
+    for other in (B, C):
+        d = np.linalg.norm(second.positions[1:] - other[1:], axis=1)
+        assert d.min() >= bound - 1e-6, d.min()

@@ -77,8 +77,10 @@ def test_new_scenarios_short_runs_are_safe(name):
 
 def test_paper_form_reproduces_its_pinned_baselines(tmp_path):
     """S1-S6 with the paper's eq. (14)-(16) and the old fallback chain reproduce the KPIs (and
-    positions) of scenarios/regression/paper_form/baselines, within the regression tolerances
-    (bit for bit in fact). Those were copies of the baselines before issue 18 (the new
+    positions) of scenarios/regression/paper_form/baselines, within the regression tolerances,
+    and to round-off: bit for bit on the CPU that made the baselines (a Xeon), not across CPUs
+    (an AMD EPYC: S2, S5 identical, S1, S4, S6 within 1e-11, S3 0.9 mm and 0.12 % in one KPI,
+    round-off amplified by the MILP's choices), so here within 1 cm and 1 %. Those were copies of the baselines before issue 18 (the new
     guidance changed nothing in the paper's form); issue 14's PI fix and soft allocation
     regenerated them (set.yaml says which entries and why)."""
     from testbed.regression.regress import regress
@@ -89,7 +91,11 @@ def test_paper_form_reproduces_its_pinned_baselines(tmp_path):
                   render=False)
     verdicts = {r.name: r.verdict for r in rep.results}
     assert verdicts == {n: "pass" for n in ("S1", "S2", "S3", "S4", "S5", "S6")}, verdicts
-    assert all(r.identical for r in rep.results)          # bit for bit, in fact
+    for r in rep.results:
+        for m in r.rows:
+            if not m.advisory and isinstance(m.baseline, float) and isinstance(m.now, float):
+                assert abs(m.now - m.baseline) <= 0.01 * max(abs(m.baseline), 1e-3), (r.name, m.metric, m.baseline, m.now)
+        assert r.trace_rows and all(t.max_dev_m <= 0.01 for t in r.trace_rows), (r.name, [vars(t) for t in r.trace_rows])
 
 
 def test_campaign_end_to_end_and_resumable(tmp_path):

@@ -306,9 +306,8 @@ class LocalPlannerSettings:
     """Obvious sides: where the shifted previous plan (or the clipped reference) clears a
     point through direction m*, only directions within +-side_window of m* stay free
     (-1 = all directions, exact). A restriction, so safety is kept; in [-1, 16]."""
-    plan_consistency: float = 0.0
-    """Consistency with the shared plan, m (>= 0; 0 = off, the default and the paper's form;
-    0.5 is the value measured in the campaign, README "Formations at scale"), an extension for
+    plan_consistency: float = 0.5
+    """Consistency with the shared plan, m (>= 0; 0 = off, the paper's form), an extension for
     planners that re-plan at the same instant against each other's shared plans (two of them
     can otherwise both move into the space the other's old plan left: campaign_0156). Used
     with ``plan``'s other_priority (``controllers.agent`` asks the guidance's ``priority_over``:
@@ -321,14 +320,17 @@ class LocalPlannerSettings:
     of way is predictable and the one that yields keeps room for what it may still do: two
     plans made at the same instant keep d_safe + margin from each other
     (tests/test_formation_safety.py). When the bound leaves the MILP without a plan it is
-    lifted and the MILP solved again before the recovery chain ("consistency lifted"); the
-    relaxed and wide re-solves and the braking exits do without it. Measured (README,
-    "Formations at scale"): with 0.5 the campaign (seed 0) has 199 of 200 runs without a
-    contact against 197 with 0, and every variant that touched with 0 keeps apart; a
-    symmetric bound (every vessel held, none keeping more) moved the failures to others. Not
-    yet the default: in fault_thruster with the fault at 8 s (tests/test_fidelity.py) the
-    healthy follower, which has right of way over the one with the dead thruster, is held to
-    its plan while the faulty one drifts into it (3 contacts at 29-31 s; none with 0)."""
+    lifted and the MILP solved again before the recovery chain ("consistency lifted"), keeping
+    this much more from every vessel, those that yield included: the lifted plan may move as
+    freely as theirs, so it keeps the room they were promised (with the lift keeping only
+    d_safe + margin from them, campaign_0016, 9 vessels changing to two columns, had 60
+    contacts; with the extra, none, 1.78 m). The relaxed and wide re-solves and the braking
+    exits do without it. The default 0.5 is by
+    measurement (README, "Formations at scale"), together with the agent's
+    ``priority_error_limit`` (1.0 m), which stops a vessel from being held for one that cannot
+    keep to its predictions (fault_thruster, tests/test_fidelity.py: without it the healthy
+    follower is held to its plan while the one with the dead thruster drifts into it). The
+    paper's form (scenarios/regression/paper_form) pins 0."""
     max_deviation: float = 4.0
     """Corridor: |p(k+i) - p~(k+i)| <= this per axis (inf-norm), m (> 0); widened per step
     to keep the measured position's reach nonempty. Bounds the reachable set for pruning."""
@@ -623,9 +625,13 @@ class LocalPlanner:
             if pos is None and self._vessels_near and not diag.status.startswith("wallclock"):
                 # the consistency bound (held for a vessel that yields) left no plan, e.g. one
                 # that keeps the extra distance from a vessel with right of way: lifted, the
-                # normal MILP again before the recovery chain
+                # normal MILP again before the recovery chain, now keeping c more from the
+                # vessels that yield as well (the lifted plan is no longer held, so they cannot
+                # count on it staying within c of what it shared)
                 self._vessels_near = False
+                self._extra = extra + st.plan_consistency * (prio > 0)
                 pos, diag, nb, npairs = self._solve(p0, ref[:, :2], ts, others, static_points)
+                self._extra = extra
                 if pos is not None:
                     diag.status = f"{diag.status} (consistency lifted)"
         except Exception as exc:  # never raise to the caller
