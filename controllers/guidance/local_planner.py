@@ -630,8 +630,10 @@ class LocalPlanner:
                 # count on it staying within c of what it shared)
                 self._vessels_near = False
                 self._extra = extra + st.plan_consistency * (prio > 0)
-                pos, diag, nb, npairs = self._solve(p0, ref[:, :2], ts, others, static_points)
-                self._extra = extra
+                try:
+                    pos, diag, nb, npairs = self._solve(p0, ref[:, :2], ts, others, static_points)
+                finally:
+                    self._extra = extra       # the recovery chain keeps the usual distances
                 if pos is not None:
                     diag.status = f"{diag.status} (consistency lifted)"
         except Exception as exc:  # never raise to the caller
