@@ -512,20 +512,28 @@ def test_bearing_frame_holds_a_vessel_at_d_safe_on_a_diagonal():
     assert dev["axes"] >= 1.9 - 1.8 / math.sqrt(2.0) - 1e-6, dev
 
 
+def _lifted_case(b_pos):
+    """A vessel with right of way over B (at b_pos, held; plan_consistency 0.5) plans along x,
+    then finds C, which it yields to, parked on its track at (3, 0): (settings, second plan,
+    B's and C's predictions)."""
+    st = LocalPlannerSettings(plan_consistency=0.5)
+    lp = LocalPlanner(st)
+    t = TS * np.arange(11)
+    ref0 = np.column_stack([1.0 * t, np.zeros(11), np.zeros(11)])
+    B = np.tile(np.asarray(b_pos, dtype=float), (11, 1))
+    first = lp.plan(np.zeros(3), ref0, TS, [B], None, other_priority=[1])
+    C = np.tile(np.array([3.0, 0.0]), (11, 1))
+    ref1 = np.column_stack([0.5 + 1.0 * t, np.zeros(11), np.zeros(11)])
+    second = lp.plan(np.r_[first.positions[1], 0.0], ref1, TS, [B, C], None, other_priority=[1, -1])
+    return st, second, B, C
+
+
 def test_plan_consistency_is_lifted_when_it_leaves_no_plan():
     """A vessel with right of way over B (near, so its plan is held within c of the previous
     one) finds a vessel C it yields to parked on its previous plan's track: no plan keeps the
     bound and C's distance, so the bound is lifted and the MILP solved again (status says so);
     the plan keeps d_safe + margin + c from C and is not a recovery exit."""
-    st = LocalPlannerSettings(plan_consistency=0.5)
-    lp = LocalPlanner(st)
-    t = TS * np.arange(11)
-    ref0 = np.column_stack([1.0 * t, np.zeros(11), np.zeros(11)])
-    B = np.tile(np.array([0.0, 3.0]), (11, 1))
-    first = lp.plan(np.zeros(3), ref0, TS, [B], None, other_priority=[1])
-    C = np.tile(np.array([3.0, 0.0]), (11, 1))
-    ref1 = np.column_stack([0.5 + 1.0 * t, np.zeros(11), np.zeros(11)])
-    second = lp.plan(np.r_[first.positions[1], 0.0], ref1, TS, [B, C], None, other_priority=[1, -1])
+    st, second, B, C = _lifted_case([0.0, 3.0])
     assert "consistency lifted" in second.diagnostics.status, second.diagnostics.status
     assert second.diagnostics.fallback is None
     dC = np.linalg.norm(second.positions[1:] - C[1:], axis=1)
@@ -538,15 +546,7 @@ def test_lifted_plan_keeps_c_more_from_the_vessels_that_yield():
     round the shared plan with only c to spare). B, which yields, waits 4.5 m to the side of the
     way round C: the lifted plan keeps >= 2.4 m from it (the lift without the extra kept
     1.9 m: 2.12 m here)."""
-    st = LocalPlannerSettings(plan_consistency=0.5)
-    lp = LocalPlanner(st)
-    t = TS * np.arange(11)
-    ref0 = np.column_stack([1.0 * t, np.zeros(11), np.zeros(11)])
-    B = np.tile(np.array([3.0, -4.5]), (11, 1))
-    first = lp.plan(np.zeros(3), ref0, TS, [B], None, other_priority=[1])
-    C = np.tile(np.array([3.0, 0.0]), (11, 1))
-    ref1 = np.column_stack([0.5 + 1.0 * t, np.zeros(11), np.zeros(11)])
-    second = lp.plan(np.r_[first.positions[1], 0.0], ref1, TS, [B, C], None, other_priority=[1, -1])
+    st, second, B, C = _lifted_case([3.0, -4.5])
     assert "consistency lifted" in second.diagnostics.status, second.diagnostics.status
     assert second.diagnostics.fallback is None
     bound = st.d_safe_vessel + st.margin + st.plan_consistency

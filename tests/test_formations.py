@@ -80,9 +80,10 @@ def test_paper_form_reproduces_its_pinned_baselines(tmp_path):
     positions) of scenarios/regression/paper_form/baselines, within the regression tolerances,
     and to round-off: bit for bit on the CPU that made the baselines (a Xeon), not across CPUs
     (an AMD EPYC: S2, S5 identical, S1, S4, S6 within 1e-11, S3 0.9 mm and 0.12 % in one KPI,
-    round-off amplified by the MILP's choices), so here within 1 cm and 1 %. Those were copies of the baselines before issue 18 (the new
-    guidance changed nothing in the paper's form); issue 14's PI fix and soft allocation
-    regenerated them (set.yaml says which entries and why)."""
+    round-off amplified by the MILP's choices), so here within 1 cm and 1 %. Those were copies
+    of the baselines before issue 18 (the new guidance changed nothing in the paper's form);
+    issue 14's PI fix and soft allocation regenerated them (set.yaml says which entries and
+    why)."""
     from testbed.regression.regress import regress
     from testbed import resources
 
@@ -94,8 +95,10 @@ def test_paper_form_reproduces_its_pinned_baselines(tmp_path):
     for r in rep.results:
         for m in r.rows:
             if not m.advisory and isinstance(m.baseline, float) and isinstance(m.now, float):
-                assert abs(m.now - m.baseline) <= 0.01 * max(abs(m.baseline), 1e-3), (r.name, m.metric, m.baseline, m.now)
-        assert r.trace_rows and all(t.max_dev_m <= 0.01 for t in r.trace_rows), (r.name, [vars(t) for t in r.trace_rows])
+                assert abs(m.now - m.baseline) <= 0.01 * max(abs(m.baseline), 1e-3), \
+                    (r.name, m.metric, m.baseline, m.now)
+        assert r.trace_rows and all(t.max_dev_m <= 0.01 for t in r.trace_rows), \
+            (r.name, [vars(t) for t in r.trace_rows])
 
 
 def test_campaign_end_to_end_and_resumable(tmp_path):
