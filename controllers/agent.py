@@ -55,9 +55,11 @@ from collections import deque
 import numpy as np
 
 from controllers.guidance._util import check_bool, check_choice, coerce_float, coerce_int
+from controllers.fault_tolerance import healthy, reallocate
+from controllers.fossen import FossenParams
 from controllers.guidance.local_planner import LocalPlanner
 from controllers.protocol import (AgentOutput, ControlOutput, Controller, Diagnostics, Estimate,  # noqa: F401
-                                  Measurements, Message, Observation, resample_prediction)
+                                  Measurements, Message, Observation, ThrusterStatus, resample_prediction)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -95,8 +97,14 @@ class AgentSettings:
     a vessel that cannot keep to its predictions, e.g. with a dead thruster, is not one to
     hold a plan for)."""
 
+    fault_accommodation: bool = True
+    """When told a thruster failed (``thruster_status``), re-allocate the controller's wrench
+    onto the thrusters that work (``controllers.fault_tolerance``); False: keep sending the
+    controller's thrust as it is (a fault-unaware vessel)."""
+
     def __post_init__(self) -> None:
         check_bool(self, "local_planner")
+        check_bool(self, "fault_accommodation")
         coerce_int(self, "min_plan_horizon", 1, 200)
         if self.plan_horizon is not None:
             coerce_int(self, "plan_horizon", 1, 200)
@@ -130,8 +138,13 @@ class Agent:
 
     def __init__(self, vessel_id: str, guidance, controller: Controller,
                  local_planner: LocalPlanner | None = None, static_points=None,
-                 settings: AgentSettings | None = None, navigation=None) -> None:
+                 settings: AgentSettings | None = None, navigation=None,
+                 params: FossenParams | None = None) -> None:
         self.vessel_id = vessel_id
+        params = params if params is not None else getattr(controller, "params", None)
+        self.params = params if isinstance(params, FossenParams) else None
+        """The vessel's design model (thrust map and limits), for fault accommodation (None:
+        not known, a reported fault is then not accommodated)."""
         self.navigation = navigation
         """``controllers.navigation.Navigator`` when the vessel has sensors (the agent is then
         given ``Measurements``), else None (it is given the true state)."""
@@ -147,6 +160,8 @@ class Agent:
         self._latest: dict[str, Message] = {}
         self._pred_err: dict[str, deque[tuple[float, float]]] = {}
         """vessel -> [(stamp, error of its previous message's prediction at that stamp, m)]."""
+        self._thrusters: ThrusterStatus | None = None
+        """The latest thruster report (``thruster_status``); None: all working."""
 
     @property
     def plan_horizon(self) -> int:
@@ -167,6 +182,17 @@ class Agent:
         testbed FormationEnv): the navigation filter then assumes this thrust."""
         if self.navigation is not None:
             self.navigation.commanded(u)
+
+    def thruster_status(self, status: ThrusterStatus) -> None:
+        """A report on this vessel's thrusters (its motor drivers): from the next control
+        instant on, the controller's wrench is re-allocated onto the working ones when
+        ``fault_accommodation`` is on (``controllers.fault_tolerance``)."""
+        if not isinstance(status, ThrusterStatus):
+            raise TypeError(f"thruster_status: expected a ThrusterStatus, got {type(status).__name__}")
+        self._thrusters = None if healthy(status) else status
+        tell = getattr(self.controller, "thruster_status", None)
+        if tell is not None and self.settings.fault_accommodation:
+            tell(status)        # it plans within what the working thrusters produce
 
     def _compute(self, obs: Observation, ref: np.ndarray) -> ControlOutput:
         """The controller's answer; a controller that raises, or returns thrust of the wrong
@@ -223,6 +249,7 @@ class Agent:
             buf.popleft()
 
     def reset(self) -> None:
+        self._thrusters = None
         self._latest.clear()
         self._pred_err.clear()
         if self.navigation is not None:
@@ -305,8 +332,18 @@ class Agent:
             pred = ref
         msg = Message(vessel_id=self.vessel_id, stamp=float(t), pose=eta.copy(),
                       predicted=np.array(pred[:, :2]), predicted_psi=np.array(pred[:, 2]), dt=ts)
-        u = np.asarray(out.u, dtype=float)
+        u = produced = np.asarray(out.u, dtype=float)
+        if self._thrusters is not None and st.fault_accommodation and self.params is None:
+            diags["reallocation"] = Diagnostics(status="not accommodated: the agent has no design model")
+        elif self._thrusters is not None and st.fault_accommodation:
+            t1 = time.perf_counter()
+            u, produced, resid = reallocate(self.params, u, self._thrusters)
+            miss = float(np.hypot(resid[0], resid[1]))
+            diags["reallocation"] = Diagnostics(
+                solve_time_s=time.perf_counter() - t1,
+                status=f"working {np.flatnonzero(self._thrusters.effectiveness > 0) + 1}: "
+                       f"force missed {miss:.2f} N, moment missed {abs(resid[2]):.2f} N m")
         if self.navigation is not None:
-            self.navigation.commanded(u)
+            self.navigation.commanded(produced)
         return AgentOutput(u=u, message=msg, reference=ref_c, global_reference=gref[:nc + 1],
                            diagnostics=diags, estimate=estimate)

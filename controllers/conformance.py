@@ -33,6 +33,13 @@ The checks (``controllers.protocol.Controller`` states the contract):
     and 3 calls: each flagged (failed / fallback) with a finite u within limits; then
     ``inject_failure(False)`` and 3 calls: none flagged failed. Not applicable (not a
     failure) for a controller without ``inject_failure``.
+``thruster_report``
+    a controller with the optional ``thruster_status(status)`` (protocol.Controller): after
+    4 steps of tracking it is told thruster 1 is dead; 3 calls each give a finite u within
+    limits without raising; then ``reset()`` must forget the report: 3 calls from the warm
+    state agree with those of the controller never told to ``REPEAT_TOL``. Not applicable
+    for a controller without ``thruster_status`` (the agent re-allocates its thrust all
+    the same, ``controllers.fault_tolerance``).
 ``tracks_line`` / ``tracks_circle``
     closed loop on the design model: a straight line at 0.5 m/s (heading 0.6 rad, 60 s)
     and a clockwise circle of radius 10 m at 0.4 m/s (starting heading 2.0 rad, so the
@@ -77,7 +84,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from controllers.fossen import FossenParams, rk4_step, wrap_angle
-from controllers.protocol import Controller, FaultInjectable, Observation
+from controllers.protocol import Controller, FaultInjectable, Observation, ThrusterStatus
 
 PARAMS = Path(__file__).resolve().parents[1] / "models" / "roboat" / "params.yaml"
 
@@ -491,6 +498,52 @@ def _forced_failure(ctrl, params: FossenParams) -> Check:
                  problems[0] if problems else "3 calls flagged with a finite fallback, 3 calls normal again")
 
 
+def _thruster_report(ctrl, params: FossenParams) -> Check:
+    tol = f"3 calls finite within limits; reset() forgets it to {REPEAT_TOL:g} N"
+    tell = getattr(ctrl, "thruster_status", None)
+    if tell is None:
+        return Check("thruster_report", None, None, tol, "", "no thruster_status(): not applicable", "n/a")
+    ts, N = float(ctrl.ts), int(ctrl.horizon)
+    problems: list[str] = []
+
+    def three(x, t) -> list:
+        out = []
+        for k in range(3):
+            tk = t + k * ts
+            c = _call(ctrl, Observation(tk, x[:3].copy(), x[3:].copy()), reference(line_path, tk, N, ts))
+            if c.error is not None:
+                problems.append(f"call {k}: {c.error}")
+                return out
+            if _excursion(c.u, params) > THRUST_TOL:
+                problems.append(f"call {k}: {_describe_u(c.u)} not finite within limits")
+                return out
+            out.append(c.u)
+        return out
+
+    diff = 0.0
+    try:
+        x, t, err = _warm(ctrl, params)
+        if err:
+            problems.append(f"setup failed: {err}")
+        else:
+            fresh = three(x, t)
+            x, t, err = _warm(ctrl, params)
+            tell(ThrusterStatus(t, np.array([0.0, 1.0, 1.0, 1.0]), np.full(4, np.nan)))
+            told = three(x, t)
+            if len(told) == 3:
+                x, t, err = _warm(ctrl, params)          # reset() inside: the report forgotten
+                again = three(x, t)
+                if len(again) == 3 == len(fresh):
+                    diff = float(np.max(np.abs(np.asarray(again) - np.asarray(fresh))))
+                    if diff > REPEAT_TOL:
+                        problems.append(f"after reset() the thrust differs by {diff:.3g} N from a controller "
+                                        "never told: reset() kept the report")
+    except Exception as exc:
+        problems.append(f"thruster_status raised {type(exc).__name__}: {exc}")
+    return Check("thruster_report", not problems, diff, tol, "N",
+                 problems[0] if problems else "3 calls with thruster 1 reported dead; reset() forgets it")
+
+
 def _tracking_check(name: str, run: _Run, path_desc: str) -> Check:
     tol = f"pos <= {POS_RMSE_TOL:g} m, psi <= {PSI_RMSE_TOL:g} rad"
     if run.error is not None:
@@ -603,6 +656,7 @@ def check_controller(spec: str, settings: Mapping[str, Any] | None = None,
                                                 "flagged failed/fallback, next call finite"))
 
     checks.append(_forced_failure(ctrl, params))
+    checks.append(_thruster_report(ctrl, params))
     checks.append(_tracking_check("tracks_line", line, f"line {LINE_SPEED:g} m/s, {LINE_S:g} s"))
     checks.append(_tracking_check("tracks_circle", circ, f"circle r {CIRCLE_RADIUS:g} m at "
                                                           f"{CIRCLE_SPEED:g} m/s, {CIRCLE_S:g} s"))

@@ -72,6 +72,7 @@ import scipy.linalg
 import scipy.sparse as sp
 
 from controllers.allocation import AllocationSettings, PredictiveAllocator, wrench_box
+from controllers.fault_tolerance import reduced_box_scale
 from controllers.fossen import FossenParams, wrap_angle
 from controllers.nmpc import check_float, check_int, check_vector, unwrap_heading_reference
 from controllers.protocol import ForcedFailure
@@ -231,7 +232,9 @@ class FLMPC:
 
     def reset(self) -> None:
         """Back to the freshly built state: warm starts (ours and OSQP's), the previous
-        thrust and the fallback plan."""
+        thrust, the fallback plan and the full wrench box."""
+        if getattr(self, "_tau_lo", None) is not None:
+            self.thruster_status(None)
         if getattr(self, "_qp", None) is not None:
             self._setup_qp()
         self._zeta: np.ndarray | None = None
@@ -272,6 +275,16 @@ class FLMPC:
         return ControlOutput(u=u, diagnostics=Diagnostics(
             solve_time_s=time.perf_counter() - t0, iterations=iterations, status=status,
             fallback=fb, failed=True))
+
+    def thruster_status(self, status) -> None:
+        """A thruster report (``controllers.fault_tolerance``): the wrench box of eq. (30) is
+        scaled per axis to what the working thrusters produce (``reduced_box_scale``); the
+        thrust returned is still for the design model's map, which the agent re-allocates.
+        ``reset`` restores the full box."""
+        lo, hi = wrench_box(self.params, self.settings.yaw_fraction)
+        k = reduced_box_scale(self.params, status, hi)
+        self._tau_lo, self._tau_hi = k * lo, k * hi
+        self._lo_t, self._hi_t = np.tile(self._tau_lo, self.horizon), np.tile(self._tau_hi, self.horizon)
 
     def inject_failure(self, active: bool) -> None:
         """Fault injection (testbed): while active, every solve fails and the documented

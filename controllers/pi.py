@@ -59,6 +59,7 @@ import time
 import numpy as np
 
 from controllers.allocation import AllocationSettings, PredictiveAllocator, wrench_box
+from controllers.fault_tolerance import reduced_box_scale
 from controllers.fossen import FossenParams, wrap_angle
 from controllers.nmpc import check_float, check_vector
 from controllers.protocol import ForcedFailure
@@ -128,10 +129,19 @@ class PIController:
         self.reset()
 
     def reset(self) -> None:
-        """Zero the integrators and the previous thrust."""
+        """Zero the integrators and the previous thrust; the full wrench box."""
+        self.thruster_status(None)
         self._integral = np.zeros(3)
         self._u_prev = np.zeros(4)
         self.allocator.reset()
+
+    def thruster_status(self, status) -> None:
+        """A thruster report (``controllers.fault_tolerance``): the wrench box that saturates
+        the demand and the integrator is scaled per axis to what the working thrusters
+        produce (``reduced_box_scale``); ``reset`` restores the full box."""
+        lo, hi = wrench_box(self.params, self.settings.yaw_fraction)
+        k = reduced_box_scale(self.params, status, hi)
+        self._tau_lo, self._tau_hi = k * lo, k * hi
 
     def inject_failure(self, active: bool) -> None:
         """Fault injection (testbed): while active, every solve fails and the documented

@@ -117,6 +117,35 @@ def resample_prediction(msg: Message, t: float, n: int, ts: float, extrapolate: 
     return out
 
 
+@dataclasses.dataclass(frozen=True)
+class ThrusterStatus:
+    """What a vessel's agent is told about its thrusters (a motor driver's fault flag and
+    RPM feedback on a real vessel; the plant's scheduled fault, reported after the
+    scenario's ``report_delay``, in the testbed). Used by ``controllers.fault_tolerance``."""
+
+    t: float
+    """Time of the report, s."""
+    effectiveness: np.ndarray
+    """Per thruster (4,), eq. (32) order: 1 working, 0 dead or stuck, else the thrust gain, -."""
+    held: np.ndarray
+    """Per thruster (4,): the force a stuck thruster holds, N; NaN where not stuck."""
+
+    def __post_init__(self) -> None:
+        e = np.asarray(self.effectiveness, dtype=float).reshape(-1)
+        h = np.asarray(self.held, dtype=float).reshape(-1)
+        if e.shape != (4,) or not np.all(np.isfinite(e)) or np.any(e < 0):
+            raise ValueError(f"ThrusterStatus.effectiveness = {self.effectiveness!r}: 4 finite numbers >= 0")
+        if h.shape != (4,) or np.any(np.isinf(h)):
+            raise ValueError(f"ThrusterStatus.held = {self.held!r}: 4 numbers, NaN where not stuck")
+        object.__setattr__(self, "effectiveness", e)
+        object.__setattr__(self, "held", h)
+
+    @classmethod
+    def working(cls, t: float = 0.0) -> "ThrusterStatus":
+        """All four thrusters working."""
+        return cls(t, np.ones(4), np.full(4, np.nan))
+
+
 @dataclasses.dataclass
 class Diagnostics:
     """Per-component diagnostics of one call (a planner or a controller)."""
@@ -183,6 +212,13 @@ class Controller(Protocol):
     solver, it returns a finite fallback (for example zero thrust or its previous
     solution) with ``Diagnostics(failed=True, fallback=...)`` rather than raising.
     ``reset()`` returns it to its freshly built state, so that a repeat is identical.
+
+    Optional: ``thruster_status(status: ThrusterStatus)``, called by the agent when the
+    vessel is told a thruster failed (or was repaired). The controller keeps returning
+    thrust for the design model's map of four working thrusters (the agent re-allocates
+    it onto the working ones, ``controllers.fault_tolerance``) but may plan within what
+    they produce (FL-MPC and PI shrink their wrench box). ``reset()`` forgets the report.
+    A controller without the method is re-allocated all the same.
     ``testbed check-controller`` checks all of this.
     """
 

@@ -233,7 +233,7 @@ def make_agent(vessel_id: str, controller: str | Any, params: FossenParams,
 
         nav = Navigator(params, make_navigation_settings(navigation.get("settings")),
                         navigation.get("initial", ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))))
-    return Agent(vessel_id, guidance, ctrl, lp, static_points, ast, navigation=nav)
+    return Agent(vessel_id, guidance, ctrl, lp, static_points, ast, navigation=nav, params=params)
 
 
 def make_settings(name: str, settings: Mapping[str, Any] | None = None):

@@ -17,7 +17,7 @@ from controllers.registry import ControllerSpecError, controller_names
 
 LQR_SPEC = f"{ROOT / 'examples/custom_controller/lqr_controller.py'}:LQRTracker"
 CHECKS = ["constructs", "thrust_within_limits", "reset_repeats", "nonfinite_observation",
-          "nonfinite_reference", "forced_failure", "tracks_line", "tracks_circle", "solve_time"]
+          "nonfinite_reference", "forced_failure", "thruster_report", "tracks_line", "tracks_circle", "solve_time"]
 
 
 def _assert_conforms(rep):
@@ -93,6 +93,33 @@ class RaisesOnNaN(_Base):
                              Diagnostics())
 
 
+class KeepsReport(_Base):
+    """Takes thruster reports (scales its thrust by the working share) but reset() keeps
+    the report: a repeat after reset() is not the fresh controller."""
+
+    def __init__(self, params, settings):
+        super().__init__(params, settings)
+        self.k = 1.0
+
+    def thruster_status(self, status):
+        self.k = float(np.mean(status.effectiveness))
+
+    def compute(self, obs, ref):
+        if not (np.all(np.isfinite(obs.eta)) and np.all(np.isfinite(obs.nu)) and np.all(np.isfinite(ref))):
+            return ControlOutput(np.zeros(4), Diagnostics(failed=True, fallback="zero_thrust"))
+        return ControlOutput(np.clip(self.k * self._track(obs, ref), self.p.thrust_min, self.p.thrust_max),
+                             Diagnostics())
+
+
+def test_battery_names_a_thruster_report_that_outlives_reset():
+    rep = check_controller(f"{__name__}:KeepsReport")
+    assert rep.failed_checks == ["thruster_report"], rep.table()
+    assert "reset() kept the report" in rep.check("thruster_report").detail
+    assert rep.check("thruster_report").figure > 1e-3            # N
+    for spec in ("flmpc", "pi"):                                # the built-ins that take reports
+        assert check_controller(spec).check("thruster_report").passed is True
+
+
 def test_battery_names_thrust_out_of_bounds():
     rep = check_controller(f"{__name__}:OutOfBounds")
     assert "thrust_within_limits" in rep.failed_checks
@@ -106,6 +133,7 @@ def test_battery_names_exception_on_nan_observation():
     chk = rep.check("nonfinite_observation")
     assert chk.figure == 12 and "raised ValueError" in chk.detail
     assert rep.check("forced_failure").status == "n/a" and rep.check("forced_failure").passed is None
+    assert rep.check("thruster_report").status == "n/a"
 
 
 def test_bad_spec_and_bad_settings_raise():

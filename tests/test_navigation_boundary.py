@@ -29,20 +29,22 @@ class EstimateError(Observer):
             self.err.append(float(np.linalg.norm(out.estimate.eta[:2] - eta[:2])))
 
 
-def _one_vessel(tmp_path, fault: bool, ekf=None, duration=60.0):
+def _one_vessel(tmp_path, fault: bool, ekf=None, duration=60.0, report_delay=None):
     """One PI vessel in open water on a straight line, RTK GNSS + compass + gyro, thruster
-    dynamics; thruster 1 dies at t = 20 s when ``fault``."""
+    dynamics; thruster 1 dies at t = 20 s when ``fault``, a fault the vessel is never told
+    about unless ``report_delay`` (s) is given."""
     doc = {
         "name": "nav_fault", "map": {"name": "open_water"},
         "route": {"waypoints": [[0.0, 0.0], [200.0, 0.0]], "speed": 0.5},
         "vessels": [{"name": "boat", "role": "leader", "controller": {"name": "pi"}, "local_planner": False}],
         "timing": {"duration": duration, "kpi_warmup": 0.0},
         "plant": {"thrusters": {}, "sensors": {"gnss": "rtk", "ekf": ekf or {}},
-                  "thruster_faults": ([{"t": 20.0, "vessel": "boat", "thruster": 1, "kind": "dead"}]
+                  "thruster_faults": ([{"t": 20.0, "vessel": "boat", "thruster": 1, "kind": "dead",
+                                        "report_delay": report_delay}]
                                       if fault else [])},
         "outputs": {"mcap": False, "plots": False}, "seed": 3,
     }
-    path = tmp_path / f"nav_{fault}.yaml"
+    path = tmp_path / f"nav_{fault}_{report_delay}.yaml"
     path.write_text(yaml.safe_dump(doc))
     rec = EstimateError("boat")
     sim = Simulation.from_scenario(str(path), observers=[rec])
@@ -83,6 +85,21 @@ def test_default_filter_is_biased_by_a_dead_thruster(tmp_path):
     t2, e_ok = _one_vessel(tmp_path, False, duration=40.0)
     assert e_ok[t >= 10].max() < 0.05
     assert e_fault[(t >= 25) & (t < 40)].max() > 0.2     # measured ~0.5 m
+
+
+def test_a_reported_dead_thruster_is_known_to_the_filter(tmp_path):
+    """Told of the dead thruster (its motor driver's report, 0.5 s after the fault), the
+    agent re-allocates onto the other three and feeds its filter the thrust they produce:
+    the estimate stays at the no-fault level where the unreported fault costs decimetres
+    (test above)."""
+    t, e_rep = _one_vessel(tmp_path, True, duration=40.0, report_delay=0.5)
+    t2, e_ok = _one_vessel(tmp_path, False, duration=40.0)
+    t3, e_sil = _one_vessel(tmp_path, True, duration=40.0)
+    base = e_ok[t2 >= 10].max()
+    after = (t >= 21) & (t < 40)                    # from 0.5 s after the report
+    assert e_sil[after].max() > 0.2                 # the silent fault (measured ~0.5 m)
+    # reported: within 2x the no-fault level + 1 cm
+    assert e_rep[after].max() < 2.0 * base + 0.01, (e_rep[after].max(), base)
 
 
 def test_agents_with_sensors_get_measurements_only(tmp_path):

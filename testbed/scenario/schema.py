@@ -191,6 +191,10 @@ class ThrusterFaultSpec(_Strict):
     thruster: int = Field(ge=1, le=4, description="Thruster 1..4 (eq. 32 order)")
     kind: Literal["dead", "stuck", "gain", "ok"] = Field(description="dead: no thrust; stuck: holds its thrust; gain: reduced gain; ok: repaired")
     gain: float = Field(1.0, gt=0, description="Thrust gain for kind 'gain', -")
+    report_delay: Optional[float] = Field(
+        0.5, ge=0, description="Time after the fault at which the vessel's agent is told (its motor driver's fault "
+                               "flag), s; taken at the first control instant after it; null = never told (a "
+                               "fault the vessel does not know about)")
 
 
 class SolverFaultSpec(_Strict):

@@ -39,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-from controllers.protocol import FaultInjectable, Measurements, Observation
+from controllers.protocol import FaultInjectable, Measurements, Observation, ThrusterStatus
 from testbed.plant.plant import Plant, PlantDiverged, PlantOptions
 from testbed.scenario.schema import Scenario, build_map
 from testbed.sim.build import build_agents, vessel_params_for
@@ -126,6 +126,7 @@ class Simulation:
         self._pending: dict[str, tuple[int, np.ndarray]] = {}
         self._controlled = False
         self.last_outputs: dict = {}
+        self._thruster_health: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self.schedule = self._build_schedule()
         self._next_physics = self.schedule.next_time("physics")
         self.wall_start = time.perf_counter()
@@ -145,6 +146,8 @@ class Simulation:
                     s.add(c.t, "formation_change", "control", (v.name, c))
         for f in self.world.faults:
             s.add(f[0], "thruster_fault", "physics", f)
+        for f in self.world.fault_reports:
+            s.add(f[0], "thruster_report", "control", f)
         for t0, t1, vf in self.world.solver_faults:
             s.add(t0, "solver_fault_start", "control", (vf, t1), lead=half)
             s.add(t1, "solver_fault_end", "control", (vf,), lead=half)
@@ -387,6 +390,9 @@ class Simulation:
             self.agents[vname].set_formation(headway=ch.headway, offset=ch.offset)
             self.emit(t, "info", "formation_change", f"{vname}: headway {ch.headway} offset {ch.offset}")
             return True
+        elif item.kind == "thruster_report":
+            self._report_thruster(t, *item.data[1:])
+            return True
         elif item.kind == "solver_fault_start":
             vf, t1 = item.data
             self.emit(t, "warning", "solver_fault_start", f"{vf}: controller failure forced until {t1:.1f} s")
@@ -397,6 +403,19 @@ class Simulation:
         # GNSS dropout edges: the agents' filter uncertainty is reported after they have
         # stepped (the filters are theirs: the sigma comes from their outputs)
         return False
+
+    def _report_thruster(self, t: float, v: str, k: int, kind: str, gain: float) -> None:
+        """Tell vessel v's agent about its thruster k (its motor driver's report): the
+        effectiveness and held force of all four, as the plant has them now."""
+        eff, held = self._thruster_health.setdefault(v, (np.ones(4), np.full(4, np.nan)))
+        eff[k - 1] = {"dead": 0.0, "stuck": 0.0, "gain": gain, "ok": 1.0}[kind]
+        held[k - 1] = float(self.plant.thrust_actual(v)[k - 1]) if kind == "stuck" else np.nan
+        tell = getattr(self.agents[v], "thruster_status", None)
+        if tell is None:
+            self.emit(t, "info", "thruster_report", f"{v}: thruster {k} {kind} reported; the agent takes no reports")
+            return
+        tell(ThrusterStatus(t, eff.copy(), held.copy()))
+        self.emit(t, "info", "thruster_report", f"{v}: thruster {k} {kind} reported to its agent")
 
     def _marker_event(self, t: float, item, outputs: dict) -> None:
         sig = {n: out.estimate.position_sigma for n, out in outputs.items()

@@ -56,6 +56,7 @@ class Environment:
     waves: Any = None
     bank: Any = None
     faults: list = dataclasses.field(default_factory=list)      # [(t, vessel, thruster, kind, gain)], scheduled by the simulation
+    fault_reports: list = dataclasses.field(default_factory=list)  # [(t, vessel, thruster, kind, gain)]: when the agent is told
     sensors: dict = dataclasses.field(default_factory=dict)     # vessel -> SensorSuite
     channel: Any = None
     disturbance_period: float = 0.1
@@ -193,6 +194,8 @@ def build_environment(sc, cmap, rng: np.random.Generator) -> tuple[Environment, 
         if f.vessel not in names:
             raise ValueError(f"plant.thruster_faults.{i}.vessel: unknown vessel '{f.vessel}'; allowed {names}")
         env.faults.append((f.t, f.vessel, f.thruster, f.kind, f.gain))
+        if f.report_delay is not None:
+            env.fault_reports.append((f.t + f.report_delay, f.vessel, f.thruster, f.kind, f.gain))
     env.faults.sort(key=lambda x: x[0])
     if "sensors" in eff:
         s = dict(eff["sensors"])
