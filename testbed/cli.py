@@ -438,21 +438,26 @@ def bench_plant(json_file: Optional[Path] = typer.Option(None, "--json", help="W
 def bench_loop(json_file: Optional[Path] = typer.Option(None, "--json", help="Write the figures here."),
                duration: float = typer.Option(60.0, "--duration", help="Simulated seconds per case."),
                cases: str = typer.Option("S3,S2,E3,formation10", "--cases",
-                                         help="Comma-separated: registry scenarios and formationN (N vessels).")) -> None:
+                                         help="Comma-separated: registry scenarios and formationN (N vessels)."),
+               repeats: int = typer.Option(3, "--repeats", help="Loop and replay pairs per case, in turn; "
+                                                               "the least of each is taken (>= 1).")) -> None:
     """The closed loop against the physics it drives: loop / physics-only wall time, RTF, each part's share."""
     from testbed.bench import loop as bl
 
     if not 0 < duration < float("inf"):
         _fail(f"--duration {duration}: must be a finite number > 0 s")
+    if not 1 <= repeats <= 100:
+        _fail(f"--repeats {repeats}: must be an integer in 1..100")
     if json_file:
         _out_file(json_file, "--json")
     names = tuple(c.strip() for c in cases.split(",") if c.strip())
     if not names:
         _fail(f"--cases {cases!r}: expected comma-separated scenarios or formationN, e.g. S3,formation10")
-    res = bl.run(duration, names)                  # an unknown scenario: ScenarioError, one line
+    res = bl.run(duration, names, repeats)         # an unknown scenario: ScenarioError, one line
     for name, r in res["cases"].items():
         sh = "  ".join(f"{p} {100 * r['shares'][p]:.0f}%" for p in bl.PARTS)
-        typer.echo(f"{name:>12} ({r['vessels']} vessels): loop/physics {r['loop_over_physics']:.2f}  "
+        typer.echo(f"{name:>12} ({r['vessels']} vessels): loop/physics {r['loop_over_physics']:.2f} "
+                   f"(median of {r['repeats']} pairs {r['loop_over_physics_median']:.2f})  "
                    f"rtf {r['rtf']:.1f}x (physics only {r['physics_rtf']:.1f}x)  {sh}")
     typer.echo(f"machine: {res['machine'].get('cpu', res['machine']['processor'])}, {res['machine']['cpus']} cpus")
     if json_file:

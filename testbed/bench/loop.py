@@ -14,8 +14,11 @@ the MCAP log), each part timed in the same run:
 
 Then the thrust the loop applied at each control instant is replayed open-loop on a fresh
 plant of the same scenario, in the same process (world effects on, no agents, no
-observers): ``loop_over_physics`` = loop wall time / that replay's wall time. ``rtf`` is
-simulated time over loop wall time; ``physics_rtf`` the replay's.
+observers). The pair is repeated (``repeats``, 3 by default), loop and replay in turn:
+``loop_over_physics`` = the least loop wall time / the least replay wall time (``measure``:
+on a shared machine the others only ever slow a run down), with the median of the
+per-pair ratios and both spreads beside it. ``rtf`` is simulated time over loop wall time;
+``physics_rtf`` the replay's.
 """
 
 from __future__ import annotations
@@ -110,8 +113,8 @@ def formation_scenario(n: int = 10, duration: float = 60.0) -> tuple:
     return Scenario.model_validate(doc), yaml.safe_dump(doc, sort_keys=False)
 
 
-def measure(sc, text: str) -> dict:
-    """The closed loop with its parts timed, then the open-loop replay of its thrust."""
+def _loop_once(sc, text: str) -> tuple[float, float, dict, dict, str]:
+    """One closed loop with its parts timed: (wall s, sim time s, parts s, applied thrust, status)."""
     from testbed.logs.observer import McapObserver
 
     acc = {p: 0.0 for p in PARTS}
@@ -134,38 +137,64 @@ def measure(sc, text: str) -> dict:
             sim.step()
         wall = time.perf_counter() - w0
         log.close()
-    sim_time = sim.time
     # the solve times are measured inside the agents, the EKF inside them too
     acc["other"] = max(0.0, wall - sum(acc[p] for p in PARTS if p != "other"))
-    # open-loop replay of the applied thrust, same scenario, same seed
+    return wall, sim.time, acc, cmds.u, sim.status
+
+
+def _replay_once(sc, text: str, u: dict, period: float) -> float:
+    """Wall time of the open-loop replay of the thrust ``u`` on a fresh plant, s."""
     rep = Simulation(sc, text)
     rep.reset()
-    steps = len(next(iter(cmds.u.values()))) if cmds.u else 0
+    steps = len(next(iter(u.values()))) if u else 0
     w1 = time.perf_counter()
     for k in range(steps):
-        for n, us in cmds.u.items():
+        for n, us in u.items():
             rep.set_thrust(n, us[k])
-        rep.advance_open_loop(sim.control_period)
-    phys_wall = time.perf_counter() - w1
+        rep.advance_open_loop(period)
+    return time.perf_counter() - w1
+
+
+def measure(sc, text: str, repeats: int = 3) -> dict:
+    """The closed loop with its parts timed, then the open-loop replay of its thrust, the
+    pair ``repeats`` times in turn (loop, replay, loop, replay, ...) so that both see the
+    same machine. On a shared machine a run is only ever slowed by others, so the figure
+    is the least loop wall time over the least replay wall time (as ``timeit`` takes the
+    minimum); the median of the per-pair ratios and each side's spread are reported
+    beside it. The shares are those of the fastest loop run."""
+    if int(repeats) < 1:
+        raise ValueError(f"repeats = {repeats!r}: must be >= 1")
+    period = Simulation(sc, text).control_period
+    loops, replays = [], []
+    for _ in range(int(repeats)):
+        loops.append(_loop_once(sc, text))
+        replays.append(_replay_once(sc, text, loops[-1][3], period))
+    walls = [x[0] for x in loops]
+    best = min(range(len(loops)), key=lambda i: walls[i])
+    wall, sim_time, acc, _, status = loops[best]
+    phys = min(replays)
+    ratios = sorted(w / r for w, r in zip(walls, replays) if r > 0)
     return {
-        "vessels": len(sc.vessels), "sim_time_s": sim_time, "status": sim.status,
-        "loop_wall_s": wall, "physics_wall_s": phys_wall,
-        "loop_over_physics": wall / phys_wall if phys_wall > 0 else math.inf,
+        "vessels": len(sc.vessels), "sim_time_s": sim_time, "status": status, "repeats": int(repeats),
+        "loop_wall_s": wall, "physics_wall_s": phys,
+        "loop_over_physics": wall / phys if phys > 0 else math.inf,
+        "loop_over_physics_median": ratios[len(ratios) // 2] if ratios else math.inf,
+        "loop_wall_spread_s": [min(walls), max(walls)], "physics_wall_spread_s": [min(replays), max(replays)],
         "rtf": sim_time / wall if wall > 0 else math.inf,
-        "physics_rtf": sim_time / phys_wall if phys_wall > 0 else math.inf,
+        "physics_rtf": sim_time / phys if phys > 0 else math.inf,
         "shares": {p: acc[p] / wall for p in PARTS},
         "seconds": dict(acc),
     }
 
 
-def run(duration: float = 60.0, cases=("S3", "S2", "E3", "formation10")) -> dict:
+def run(duration: float = 60.0, cases=("S3", "S2", "E3", "formation10"), repeats: int = 3) -> dict:
     from testbed.scenario.schema import load
 
-    out = {"duration_s": duration, "machine": machine_info(), "cases": {}}
+    out = {"duration_s": duration, "repeats": int(repeats), "machine": machine_info(), "cases": {}}
     for case in cases:
         if case.startswith("formation"):
             sc, text = formation_scenario(int(case[len("formation"):] or 10), duration)
         else:
             sc, text = load(case, [f"timing.duration={duration}"])
-        out["cases"][case] = measure(sc, text)
+        out["cases"][case] = measure(sc, text, repeats)
     return out
