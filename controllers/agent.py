@@ -179,8 +179,13 @@ class Agent:
     def commanded(self, u) -> None:
         """The thrust actually sent for this control instant, when something outside the
         agent replaced the one ``step`` returned (an outside policy driving this vessel,
-        testbed FormationEnv): the navigation filter then assumes this thrust."""
+        testbed FormationEnv): the navigation filter then assumes this thrust, as the
+        thrusters produce it under the latest report (not re-allocated: it is someone
+        else's command)."""
         if self.navigation is not None:
+            u = np.asarray(u, dtype=float).reshape(4)
+            if self._thrusters is not None:
+                u = self._thrusters.effectiveness * u + np.nan_to_num(self._thrusters.held, nan=0.0)
             self.navigation.commanded(u)
 
     def thruster_status(self, status: ThrusterStatus) -> None:

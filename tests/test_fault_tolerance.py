@@ -190,3 +190,55 @@ def test_a_reported_dead_thruster_is_accommodated_in_the_closed_loop():
     assert e[win].max() < 0.4 * e_s[win].max(), (e[win].max(), e_s[win].max())
     assert len(tr.missed) >= 60 and max(tr.missed) < 0.01, max(tr.missed)
     assert not sim.plant.contacts.events
+
+
+class _Nav:
+    """Stands in for the agent's navigation filter: records the thrust it is told."""
+
+    def __init__(self):
+        self.told = []
+
+    def commanded(self, u):
+        self.told.append(np.asarray(u, float).copy())
+
+
+def _agent(accommodate=True):
+    from conftest import ROOT
+    from controllers.agent import AgentSettings
+    from controllers.registry import make_agent
+
+    params = FossenParams.from_yaml(ROOT / "models" / "roboat" / "params.yaml")
+    return make_agent("A", "flmpc", params, route={"waypoints": [[0.0, 0.0], [50.0, 0.0]], "speed": 0.5},
+                      local_planner=False, agent_settings=AgentSettings(fault_accommodation=accommodate))
+
+
+def test_the_agent_re_allocates_its_controllers_thrust_and_tells_its_filter():
+    """One agent step after a report of u1 dead: u1 is commanded 0, the wrench is the one
+    its controller (told too: the reduced box) asked for, and the diagnostics say so. With
+    fault_accommodation off the thrust is the unaware controller's, and a thrust set from
+    outside (``commanded``) reaches the filter as the thrusters produce it."""
+    from controllers.protocol import Observation
+
+    obs = Observation(0.0, np.array([0.0, 0.0, 0.3]), np.array([0.2, 0.0, 0.0]))
+    st = _status([0, 1, 1, 1])
+    fresh = _agent().step(obs, [], 0.0)
+    a = _agent()
+    a.thruster_status(st)
+    out = a.step(obs, [], 0.0)
+    assert out.u[0] == 0.0 and "reallocation" in out.diagnostics
+    assert "force missed 0.00 N" in out.diagnostics["reallocation"].status
+    off = _agent(accommodate=False)
+    off.thruster_status(st)
+    out_off = off.step(obs, [], 0.0)
+    np.testing.assert_array_equal(out_off.u, fresh.u)          # as if never told
+    assert "reallocation" not in out_off.diagnostics
+    assert not np.allclose(out.u, fresh.u)
+    # a reset forgets the report
+    a.reset()
+    np.testing.assert_array_equal(a.step(obs, [], 0.0).u, fresh.u)
+    # the filter is told what the thrusters produce
+    b = _agent()
+    b.navigation = _Nav()
+    b.thruster_status(_status([0, 1, 0.5, 1], [np.nan, np.nan, np.nan, np.nan]))
+    b.commanded(np.array([4.0, 3.0, 2.0, 1.0]))
+    np.testing.assert_array_equal(b.navigation.told[-1], [0.0, 3.0, 1.0, 1.0])
