@@ -34,12 +34,12 @@ def _with_delay(flow: str, delay: str) -> str:
 
 
 def _one(job):
-    variant, seed, told = job
+    variant, seed, told, extra = job
     import testbed
 
     flow, vessel = VARIANTS[variant]
     ov = [f"seed={seed}", f"plant.thruster_faults={_with_delay(flow, '0.5' if told else 'null')}",
-          "outputs.mcap=false", "outputs.plots=false", "outputs.video=false"]
+          "outputs.mcap=false", "outputs.plots=false", "outputs.video=false", *extra]
     t0 = time.perf_counter()
     res = testbed.run("fault_thruster", overrides=ov)
     k = res.kpis
@@ -55,20 +55,24 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--out", type=Path, default=Path(__file__).with_name("fault_response.md"))
+    ap.add_argument("--set", action="append", default=[], help="An override for every run (key=value).")
+    ap.add_argument("--told-only", action="store_true", help="Only the runs whose vessel is told.")
     a = ap.parse_args(argv)
-    jobs = [(v, s, told) for v in VARIANTS for told in (True, False) for s in range(a.seeds)]
+    modes = (True,) if a.told_only else (True, False)
+    jobs = [(v, s, told, tuple(a.set)) for v in VARIANTS for told in modes for s in range(a.seeds)]
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=a.workers) as ex:
         rows = list(ex.map(_one, jobs))
     wall = time.perf_counter() - t0
     lines = ["# Thruster faults over seeds: told against not told", "",
-             f"`python docs/campaign/fault_response.py --workers {a.workers} --seeds {a.seeds}`; "
+             f"`python docs/campaign/fault_response.py --workers {a.workers} --seeds {a.seeds}"
+             + "".join(f" --set {x}" for x in a.set) + (" --told-only" if a.told_only else "") + "`; "
              f"{len(rows)} runs of `fault_thruster` (field plant, 150 s), {wall / 60:.1f} min wall. "
              "Told: `report_delay` 0.5 s (default); not told: `report_delay: null`.", "",
              "| fault | told | runs with a contact | hull-hull / obstacle / wall contacts | smallest separation m | faulty vessel guidance RMSE m (median) |",
              "|---|---|---|---|---|---|"]
     for v in VARIANTS:
-        for told in (True, False):
+        for told in modes:
             rs = [r for r in rows if r["variant"] == v and r["told"] == told]
             bad = [r["seed"] for r in rs if (r["vessel_contacts"] or 0) + (r["obstacle_contacts"] or 0)
                    + (r["wall_contacts"] or 0) > 0]
