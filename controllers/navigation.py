@@ -420,8 +420,9 @@ class Navigator:
     """An agent's own state estimate: the EKF on its design model, fed the measurements its
     vessel's sensors delivered (``controllers.protocol.Measurements``) and the thrust the
     agent *commanded* (zero-order hold from one control instant to the next). It never sees
-    the true state or the thrust the thrusters actually produce: a dead or lagging thruster
-    shows up only through the measurements.
+    the true state or the thrust the thrusters actually produce: a lagging thruster, or a
+    dead one the vessel was not told of, shows up only through the measurements. A fault
+    the vessel was told of (``controllers.fault_tolerance``) is in the thrust it is fed.
 
     ``initial``: ((x, y, psi), (u, v, r)) the filter starts from at t0 (the scenario's
     initial state: what the crew would enter before casting off)."""

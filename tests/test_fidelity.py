@@ -192,6 +192,9 @@ def test_fault_scenarios_complete_and_log_fault_and_response(tmp_path, name, ove
     rec = read_run(tmp_path / name / "run.mcap")
     names = [e.name for e in rec.events]
     assert fault_event in names
+    if name == "fault_thruster":     # the vessel is told 0.5 s after the fault (report_delay)
+        rep = [e for e in rec.events if e.name == "thruster_report"]
+        assert len(rep) == 1 and abs(rep[0].t - 8.5) < 1e-6 and "follower1" in rep[0].message
     if name == "fault_solver":       # the documented fallback is what the log shows
         fb = [e for e in rec.events if e.name == "fallback" and "follower1/nmpc" in e.message
               and "ForcedFailure" in e.message]
