@@ -168,6 +168,7 @@ class EKF:
         if self.i_bp is not None:
             qc[self.i_bp] = s.gnss_bias_rw ** 2
         self._Qc = np.diag(qc)
+        self._qc = qc
         self._I = np.eye(n)
         self._Minv = 1.0 / np.array([params.m11, params.m22, params.m33])
         self.stats = {"gnss": 0, "heading": 0, "gyro": 0, "rejected": 0, "too_old": 0, "replayed": 0}
@@ -240,7 +241,7 @@ class EKF:
         # truncation error < 3e-5); Qd = int_0^dt Phi(s) Qc Phi(s)' ds by the trapezoid rule, O(dt^3).
         Fh2 = Fh @ Fh
         Phi = self._I + Fh + 0.5 * Fh2 + Fh2 @ Fh / 6.0
-        Qd = 0.5 * dt * (self._Qc + Phi @ self._Qc @ Phi.T)
+        Qd = 0.5 * dt * (self._Qc + (Phi * self._qc) @ Phi.T)   # Qc diagonal: Phi Qc = Phi * qc
         xn = x.copy()
         xn[:6] = rk4_step(x[:6], u_thr, self.params, dt, d=d)
         xn[2] = wrap_angle(xn[2])
@@ -298,6 +299,12 @@ class EKF:
         return H, y, R
 
     def _update_now(self, m: Measurement) -> bool:
+        if m.kind != "gnss":
+            return self._update_scalar(m)
+        return self._update_general(m)
+
+    def _update_general(self, m: Measurement) -> bool:
+        """The measurement update with H, y, R of ``_H_and_residual`` (any kind)."""
         H, y, R = self._H_and_residual(m)
         PHt = self.P @ H.T
         S = H @ PHt + R
@@ -311,6 +318,46 @@ class EKF:
         self.x[2] = wrap_angle(self.x[2])
         IKH = np.eye(self.n) - K @ H
         self.P = IKH @ self.P @ IKH.T + K @ R @ K.T  # Joseph form: stays symmetric PSD
+        self.stats[m.kind] += 1
+        return True
+
+    def _update_scalar(self, m: Measurement) -> bool:
+        """``_update_now`` for a scalar reading (heading: psi; gyro: r, plus its bias when
+        estimated), H = e_i (+ e_j): the same operations on the nonzero entries only, in a
+        fraction of the time. Bit-identical to ``_update_general``: the products with H's
+        zeros and ones are exact, and K = P H' (1 / S) as LAPACK's solve forms it
+        (tests/test_sensors_nav.py)."""
+        s = self.settings
+        if m.kind == "heading":
+            i = 2
+            y0 = wrap_angle(float(m.value[0]) - float(self.x[2]))
+            R00 = s.heading_sigma ** 2
+        else:
+            i = 5
+            pred = self.x[5]
+            if self.i_bg is not None:
+                pred = pred + self.x[self.i_bg]
+            y0 = float(m.value[0]) - float(pred)
+            R00 = s.gyro_sigma ** 2
+        if m.R is not None:
+            R00 = float(np.atleast_2d(np.asarray(m.R, dtype=float))[0, 0])
+        P = self.P
+        j = self.i_bg if (m.kind == "gyro" and self.i_bg is not None) else None
+        PHt = P[:, i] if j is None else P[:, i] + P[:, j]   # P H'
+        S00 = PHt[i] + R00 if j is None else PHt[i] + PHt[j] + R00
+        nis = y0 * (y0 / S00)
+        self.last_innovation[m.kind] = (np.array([y0]), np.array([[S00]]))
+        if nis > s.gate_chi2:
+            self.stats["rejected"] += 1
+            return False
+        K = PHt * (1.0 / S00)
+        self.x = self.x + K * y0
+        self.x[2] = wrap_angle(self.x[2])
+        IKH = self._I.copy()
+        IKH[:, i] -= K                                 # I - K H
+        if j is not None:
+            IKH[:, j] -= K
+        self.P = IKH @ P @ IKH.T + np.outer(K * R00, K)  # Joseph form
         self.stats[m.kind] += 1
         return True
 

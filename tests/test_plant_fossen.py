@@ -209,3 +209,25 @@ def test_energy_balance_with_thrust():
     assert np.abs(nu[:, 2]).max() > 1.0 and np.ptp(T) > 1.0
     assert np.isfinite(power).all()
     np.testing.assert_allclose(T - T[0], work, rtol=0, atol=1e-4 * np.ptp(T))
+
+
+def test_rk4_step_is_four_state_derivative_calls_bit_for_bit():
+    """``rk4_step`` (float arithmetic) against classical RK4 written with ``state_derivative``
+    on arrays: identical bits over random states, thrusts, disturbances, steps, substeps."""
+    from controllers.fossen import FossenParams, rk4_step, state_derivative
+
+    p = FossenParams.from_yaml(ROOT / "models" / "roboat" / "params.yaml")
+    rng = np.random.default_rng(5)
+    for k in range(500):
+        x0 = rng.normal(0, 2, 6)
+        u = rng.uniform(-20, 20, 4)
+        d = rng.normal(0, 1, 3) if k % 2 else None
+        sub, ts = int(rng.integers(1, 6)), float(rng.uniform(0.01, 0.5))
+        h, x = ts / sub, x0.copy()
+        for _ in range(sub):
+            k1 = state_derivative(x, u, p, d)
+            k2 = state_derivative(x + 0.5 * h * k1, u, p, d)
+            k3 = state_derivative(x + 0.5 * h * k2, u, p, d)
+            k4 = state_derivative(x + h * k3, u, p, d)
+            x = x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+        np.testing.assert_array_equal(rk4_step(x0, u, p, ts, d=d, substeps=sub), x)

@@ -11,6 +11,7 @@ import math
 import numpy as np
 import pytest
 
+from conftest import ROOT
 from controllers.fossen import FossenParams, rk4_step, wrap_angle
 from controllers.navigation import EKF, EKFSettings, Measurement, nees
 from testbed.world.sensors import (GNSS, CompassSettings, Compass, GNSSSettings, Gyro, GyroSettings,
@@ -261,3 +262,35 @@ def test_disturbance_state_estimates_a_constant_force(params):
             buf = []
         x = rk4_step(x, u, params, DT_PHYS, d=d_true)
     np.testing.assert_allclose(ekf.disturbance()[:2], d_true[:2], atol=0.3)
+
+
+@pytest.mark.parametrize("opts", [{"estimate_gyro_bias": False}, {}, {"estimate_disturbance": True}])
+def test_scalar_update_matches_the_general_form(opts):
+    """The scalar-reading fast path (heading, gyro with or without its bias state) gives the
+    update of the general H form bit for bit, gated readings included."""
+    from controllers.fossen import FossenParams
+    from controllers.navigation import EKF, EKFSettings
+    from controllers.protocol import Measurement
+
+    params = FossenParams.from_yaml(ROOT / "models" / "roboat" / "params.yaml")
+    rng = np.random.default_rng(11)
+    a, b = EKF(params, EKFSettings(gate_chi2=9.0, **opts)), EKF(params, EKFSettings(gate_chi2=9.0, **opts))
+    n_gated = 0
+    for k in range(300):
+        x0 = rng.normal(0, 1, a.n)
+        A = rng.normal(0, 0.05, (a.n, a.n))
+        P0 = A @ A.T + 0.01 * np.eye(a.n)
+        for f in (a, b):
+            f.reset(x0, P0, 0.0)
+        kind = ("heading", "gyro")[k % 2]
+        val = rng.normal(0, 0.05, 1) + (0.0 if k % 7 else 3.0)   # every 7th far off: gated
+        R = None if k % 3 else np.array([[rng.uniform(1e-4, 1e-2)]])
+        m = Measurement(kind, 0.0, val, R)
+        ok_a, ok_b = a._update_scalar(m), b._update_general(m)
+        assert ok_a == ok_b
+        n_gated += not ok_a
+        np.testing.assert_array_equal(a.x, b.x)
+        np.testing.assert_array_equal(a.P, b.P)
+        for i in range(2):
+            np.testing.assert_array_equal(a.last_innovation[kind][i], b.last_innovation[kind][i])
+    assert 0 < n_gated < 300

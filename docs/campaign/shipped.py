@@ -3,11 +3,13 @@ acceptance point): hull-hull contacts, wall / obstacle contacts and the minimum 
 against d_safe, full length, each scenario's own seed.
 
     python docs/campaign/shipped.py [--workers 2] [--out docs/campaign/shipped.md]
+                                    [--seed S] [--plants nominal,field]
 
 Runs every scenario of ``testbed list`` twice, with ``plant.fidelity=nominal`` and
 ``plant.fidelity=field`` (the E and fault scenarios are field scenarios already; their
 "nominal" run is the same scenario with the preset switched to nominal). Writes a Markdown
-table and a JSON file beside it. Nothing is written when it is interrupted.
+table and a JSON file beside it. Nothing is written when it is interrupted. ``--seed``
+runs every scenario at that seed instead of its own.
 """
 
 from __future__ import annotations
@@ -21,13 +23,15 @@ from pathlib import Path
 
 
 def _one(job):
-    name, fidelity = job
+    name, fidelity, seed = job
     import testbed
 
     t0 = time.perf_counter()
     from testbed.errors import TestbedError
 
     ov = [f"plant.fidelity={fidelity}", "outputs.mcap=false", "outputs.plots=false", "outputs.video=false"]
+    if seed is not None:
+        ov.append(f"seed={seed}")
     try:
         res = testbed.run(name, overrides=ov)
     except TestbedError as exc:          # e.g. a thruster fault needs the field plant's thrusters
@@ -46,17 +50,25 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", type=Path, default=Path(__file__).with_name("shipped.md"))
+    ap.add_argument("--seed", type=int, default=None, help="Every scenario at this seed (default: its own).")
+    ap.add_argument("--plants", default="nominal,field", help="Comma-separated: nominal, field.")
     a = ap.parse_args(argv)
     from testbed.scenario.schema import registry
 
-    jobs = [(n, f) for n in registry() for f in ("nominal", "field")]
+    plants = [p.strip() for p in a.plants.split(",") if p.strip()]
+    if not plants or set(plants) - {"nominal", "field"}:
+        ap.error(f"--plants {a.plants!r}: allowed nominal, field (comma-separated)")
+    jobs = [(n, f, a.seed) for n in registry() for f in plants]
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=a.workers) as ex:
         rows = list(ex.map(_one, jobs))
     wall = time.perf_counter() - t0
     lines = ["# Every shipped scenario, nominal and field plant", "",
-             f"`python docs/campaign/shipped.py --workers {a.workers}`; {len(rows)} runs, "
-             f"{wall / 60:.1f} min wall. Full length, each scenario's own seed.", "",
+             f"`python docs/campaign/shipped.py --workers {a.workers}"
+             + (f" --plants {a.plants}" if a.plants != "nominal,field" else "")
+             + (f" --seed {a.seed}" if a.seed is not None else "") + f"`; {len(rows)} runs, "
+             f"{wall / 60:.1f} min wall. Full length, "
+             + ("each scenario's own seed." if a.seed is None else f"seed {a.seed} for every scenario."), "",
              "| scenario | plant | vessels | hull-hull contacts | wall / obstacle | min separation (d_safe) | pair, time | time below d_safe |",
              "|---|---|---|---|---|---|---|---|"]
     for r in rows:
