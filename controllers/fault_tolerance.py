@@ -30,12 +30,14 @@ A controller may also be told (an optional ``thruster_status(status)`` method, s
 ``controllers.protocol.Controller``): it keeps returning thrust for the design model's map
 of four working thrusters, and the agent still re-allocates it, but it can plan within what
 the vessel can now produce. FL-MPC and PI do: their wrench box of eq. (30)
-(``controllers.allocation.wrench_box``) is scaled by ``reduced_box_scale``, the largest
-lambda in [0, 1] for which every corner of lambda times the box is a wrench the working
-thrusters produce within their limits (B (e o u' + h) = lambda c, one LP). With one
-thruster out of four that is about half the box (measured: 0.5 with u1 dead and the
-default yaw fraction 0.3), so their predictions, which the other vessels plan around, are
-of a vessel that can do what they say. With fewer than three working thrusters the map is
+(``controllers.allocation.wrench_box``) is scaled per axis by ``reduced_box_scale``: the
+largest scales lambda in [0, 1]^3 for which every corner of the scaled box is a wrench the
+working thrusters produce within their limits (B (e o u' + h) = diag(lambda) c; two LPs:
+the largest uniform scale t, then the largest sum with every axis >= t). With the default
+yaw fraction 0.3 that is 1/3 on each axis with u1 or u2 dead, 2/3 with u3 or u4 dead, 0.77
+with u4 at gain 0.3 (tests/test_fault_tolerance.py checks every corner and that 1 % more
+is out of reach), so their predictions, which the other vessels plan around, are of a
+vessel that can do what they say. With fewer than three working thrusters the map is
 not of full rank, no box around zero is reachable, and the box is left as it is (the
 least-squares re-allocation then does what it can).
 """
