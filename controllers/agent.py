@@ -184,9 +184,7 @@ class Agent:
         else's command)."""
         if self.navigation is not None:
             u = np.asarray(u, dtype=float).reshape(4)
-            if self._thrusters is not None:
-                u = self._thrusters.effectiveness * u + np.nan_to_num(self._thrusters.held, nan=0.0)
-            self.navigation.commanded(u)
+            self.navigation.commanded(u if self._thrusters is None else self._thrusters.produced(u))
 
     def thruster_status(self, status: ThrusterStatus) -> None:
         """A report on this vessel's thrusters (its motor drivers): from the next control
@@ -338,16 +336,17 @@ class Agent:
         msg = Message(vessel_id=self.vessel_id, stamp=float(t), pose=eta.copy(),
                       predicted=np.array(pred[:, :2]), predicted_psi=np.array(pred[:, 2]), dt=ts)
         u = produced = np.asarray(out.u, dtype=float)
-        if self._thrusters is not None and st.fault_accommodation and self.params is None:
-            diags["reallocation"] = Diagnostics(status="not accommodated: the agent has no design model")
-        elif self._thrusters is not None and st.fault_accommodation:
-            t1 = time.perf_counter()
-            u, produced, resid = reallocate(self.params, u, self._thrusters)
-            miss = float(np.hypot(resid[0], resid[1]))
-            diags["reallocation"] = Diagnostics(
-                solve_time_s=time.perf_counter() - t1,
-                status=f"working {np.flatnonzero(self._thrusters.effectiveness > 0) + 1}: "
-                       f"force missed {miss:.2f} N, moment missed {abs(resid[2]):.2f} N m")
+        if self._thrusters is not None and st.fault_accommodation:
+            if self.params is None:
+                diags["reallocation"] = Diagnostics(status="not accommodated: the agent has no design model")
+            else:
+                t1 = time.perf_counter()
+                u, produced, resid = reallocate(self.params, u, self._thrusters)
+                miss = float(np.hypot(resid[0], resid[1]))
+                diags["reallocation"] = Diagnostics(
+                    solve_time_s=time.perf_counter() - t1,
+                    status=f"working {np.flatnonzero(self._thrusters.effectiveness > 0) + 1}: "
+                           f"force missed {miss:.2f} N, moment missed {abs(resid[2]):.2f} N m")
         if self.navigation is not None:
             self.navigation.commanded(produced)
         return AgentOutput(u=u, message=msg, reference=ref_c, global_reference=gref[:nc + 1],

@@ -80,7 +80,7 @@ def reallocate(params: FossenParams, u: np.ndarray, status: ThrusterStatus | Non
         b = np.concatenate([np.sqrt(WRENCH_WEIGHT) * target, np.zeros(free.size)])
         res = lsq_linear(A, b, bounds=(params.u_min[free], params.u_max[free]), method="bvls")
         cmd[free] = np.clip(res.x, params.u_min[free], params.u_max[free])
-    produced = e * cmd + h
+    produced = status.produced(cmd)
     return cmd, produced, B @ u - B @ produced
 
 
@@ -124,3 +124,15 @@ def reduced_box_scale(params: FossenParams, status: ThrusterStatus | None, hi: n
     if r2.status != 0:
         return np.full(3, max(t, 0.0))
     return np.clip(r2.x[:3], 0.0, 1.0)
+
+
+def reduced_wrench_box(params: FossenParams, yaw_fraction: float, status: ThrusterStatus | None
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """``controllers.allocation.wrench_box`` scaled per axis by ``reduced_box_scale``: the
+    box FL-MPC and PI keep their wrench demand in under a thruster report (the full box
+    when ``status`` is None or all work)."""
+    from controllers.allocation import wrench_box
+
+    lo, hi = wrench_box(params, yaw_fraction)
+    k = reduced_box_scale(params, status, hi)
+    return k * lo, k * hi

@@ -72,7 +72,7 @@ import scipy.linalg
 import scipy.sparse as sp
 
 from controllers.allocation import AllocationSettings, PredictiveAllocator, wrench_box
-from controllers.fault_tolerance import reduced_box_scale
+from controllers.fault_tolerance import reduced_wrench_box
 from controllers.fossen import FossenParams, wrap_angle
 from controllers.nmpc import check_float, check_int, check_vector, unwrap_heading_reference
 from controllers.protocol import ForcedFailure
@@ -281,9 +281,7 @@ class FLMPC:
         scaled per axis to what the working thrusters produce (``reduced_box_scale``); the
         thrust returned is still for the design model's map, which the agent re-allocates.
         ``reset`` restores the full box."""
-        lo, hi = wrench_box(self.params, self.settings.yaw_fraction)
-        k = reduced_box_scale(self.params, status, hi)
-        self._tau_lo, self._tau_hi = k * lo, k * hi
+        self._tau_lo, self._tau_hi = reduced_wrench_box(self.params, self.settings.yaw_fraction, status)
         self._lo_t, self._hi_t = np.tile(self._tau_lo, self.horizon), np.tile(self._tau_hi, self.horizon)
 
     def inject_failure(self, active: bool) -> None:

@@ -58,8 +58,8 @@ import time
 
 import numpy as np
 
-from controllers.allocation import AllocationSettings, PredictiveAllocator, wrench_box
-from controllers.fault_tolerance import reduced_box_scale
+from controllers.allocation import AllocationSettings, PredictiveAllocator
+from controllers.fault_tolerance import reduced_wrench_box
 from controllers.fossen import FossenParams, wrap_angle
 from controllers.nmpc import check_float, check_vector
 from controllers.protocol import ForcedFailure
@@ -121,7 +121,6 @@ class PIController:
         self.ts = self.settings.ts
         self.allocator = PredictiveAllocator(params, self.settings.allocation, self.settings.ts)
         self.allocator.prepare(1)
-        self._tau_lo, self._tau_hi = wrench_box(params, self.settings.yaw_fraction)
         self._kpos = np.asarray(self.settings.k_pos)
         self._numax = np.asarray(self.settings.nu_max)
         self._kp = np.asarray(self.settings.kp)
@@ -139,9 +138,7 @@ class PIController:
         """A thruster report (``controllers.fault_tolerance``): the wrench box that saturates
         the demand and the integrator is scaled per axis to what the working thrusters
         produce (``reduced_box_scale``); ``reset`` restores the full box."""
-        lo, hi = wrench_box(self.params, self.settings.yaw_fraction)
-        k = reduced_box_scale(self.params, status, hi)
-        self._tau_lo, self._tau_hi = k * lo, k * hi
+        self._tau_lo, self._tau_hi = reduced_wrench_box(self.params, self.settings.yaw_fraction, status)
 
     def inject_failure(self, active: bool) -> None:
         """Fault injection (testbed): while active, every solve fails and the documented

@@ -140,6 +140,10 @@ class ThrusterStatus:
         object.__setattr__(self, "effectiveness", e)
         object.__setattr__(self, "held", h)
 
+    def produced(self, u: np.ndarray) -> np.ndarray:
+        """The force each thruster produces for the command u (4,) N: e o u + held."""
+        return self.effectiveness * np.asarray(u, dtype=float) + np.nan_to_num(self.held, nan=0.0)
+
     @classmethod
     def working(cls, t: float = 0.0) -> "ThrusterStatus":
         """All four thrusters working."""
