@@ -31,11 +31,14 @@ def _run(name, overrides, per_step: bool, monkeypatch):
 
 CASES = {
     # a formation change whose crossing pair touches when the planners trust the shared
-    # predictions (neighbour margin none) and no consistency bound: 2 vessel contacts in the
-    # first 57 s
+    # predictions (neighbour margin none), with no consistency bound and the heading hold before
+    # stop 25: 2 vessel contacts in the first 57 s
     "contacts": (str(scenarios_dir() / "campaign_failures" / "campaign_0005.yaml"),
                  ["timing.duration=57", "guidance.agent.neighbour_margin=none",
-                  "guidance.local_planner.plan_consistency=0"]),
+                  "guidance.local_planner.plan_consistency=0",
+                  "guidance.local_planner.heading_max_turn=1.5707963267948966",
+                  "guidance.local_planner.heading_min_step=0.02",
+                  "guidance.local_planner.heading_follow_reference=false"]),
     "field_fault": ("fault_thruster", ["timing.duration=12",
                                        "plant.thruster_faults=[{t: 5.013, vessel: follower1, thruster: 1, kind: dead}]"]),
 }

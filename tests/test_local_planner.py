@@ -98,8 +98,9 @@ def test_non_finite_input_does_not_raise():
 
 
 def test_v_min_with_binaries_and_heading_eq12():
-    # heading_max_turn = pi: eq. (12) exactly (this plan steps back and forth)
-    st = LocalPlannerSettings(v_min=0.4, v_max=1.5, heading_max_turn=math.pi)
+    # heading_max_turn = pi with the tiny-step hold at 0.02 m: eq. (12) exactly (this plan steps
+    # back and forth, 0.2 m steps)
+    st = LocalPlannerSettings(v_min=0.4, v_max=1.5, heading_max_turn=math.pi, heading_min_step=0.02)
     lp = LocalPlanner(st)
     ref = np.column_stack([np.zeros(11), np.zeros(11), np.zeros(11)])   # "stay here"
     plan = lp.plan(np.zeros(2), ref, TS, [], None)
@@ -273,8 +274,42 @@ def test_reversing_step_keeps_heading_eq12_otherwise():
     np.testing.assert_allclose(held[:5], [0, 0, 0, 0, math.pi / 3], atol=1e-3)  # eq. (12)
     assert abs(held[5] - math.pi / 3) < 1e-3          # the backward step keeps the heading
     assert abs(math.cos(exact[5] - math.pi)) > 0.999  # eq. (12) exactly: turned round
-    # the planner applies the default pi/2
-    assert LocalPlannerSettings().heading_max_turn == pytest.approx(math.pi / 2)
+    # the planner's default is pi/4 (test_kinked_plan_keeps_heading_gradual_turn_followed)
+    assert LocalPlannerSettings().heading_max_turn == pytest.approx(math.pi / 4)
+
+
+def test_kinked_plan_keeps_heading_gradual_turn_followed():
+    """The default pi/4: a sideways kink of the plan (the square separation polygon's axis-aligned
+    detours) keeps the heading, so the vessel crabs past; a turn made in steps of <= 45 deg is
+    followed step by step, as eq. (12) gives it."""
+    from controllers.guidance.local_planner import headings_from_positions
+
+    mt = LocalPlannerSettings().heading_max_turn
+    # east, then one step north (a 90 deg kink), then east again
+    kink = np.array([[0, 0], [0.5, 0], [1.0, 0], [1.5, 0], [1.5, 0.5], [2.0, 0.5], [2.5, 0.5]])
+    held = headings_from_positions(kink, 0.0, 0.02, max_turn=mt)
+    np.testing.assert_allclose(held, 0.0, atol=1e-12)          # the hull keeps pointing east
+    old = headings_from_positions(kink, 0.0, 0.02, max_turn=math.pi / 2)
+    assert abs(old[4] - math.pi / 2) < 1e-9                    # pi/2 turned the hull north
+    # a 90 deg turn in three steps of 30 deg: followed by every step
+    ang = np.radians([0, 0, 0, 30, 60, 90, 90])
+    pos = np.vstack([[0.0, 0.0], np.cumsum(0.5 * np.column_stack([np.cos(ang), np.sin(ang)]), axis=0)])
+    turn = headings_from_positions(pos, 0.0, 0.02, max_turn=mt)
+    np.testing.assert_allclose(turn[3:], np.radians([0, 30, 60, 90, 90]), atol=1e-9)
+    # a 90 deg route corner: the plan's steps turn with the global reference's heading, so the
+    # hull turns at the corner (heading_follow_reference); compared with the held heading
+    # alone it would keep pointing east
+    corner = np.array([[0, 0], [0.5, 0], [1.0, 0], [1.5, 0], [1.5, 0.5], [1.5, 1.0], [1.5, 1.5]])
+    ref_psi = np.array([0, 0, 0, 0, np.pi / 2, np.pi / 2, np.pi / 2])
+    np.testing.assert_allclose(headings_from_positions(corner, 0.0, 0.02, mt, ref_psi)[4:], np.pi / 2, atol=1e-12)
+    np.testing.assert_allclose(headings_from_positions(corner, 0.0, 0.02, mt)[4:], 0.0, atol=1e-12)
+    # through the planner: a reference turning the corner gives the hull the new heading
+    ref = np.column_stack([corner, ref_psi])[:, :3].astype(float)
+    for follow, want in ((True, np.pi / 2), (False, 0.0)):
+        lp = LocalPlanner(LocalPlannerSettings(heading_follow_reference=follow))
+        plan = lp.plan(np.zeros(2), ref, TS, [], None)
+        assert plan.diagnostics.status.startswith("optimal (reference feasible)")
+        assert abs(math.remainder(plan.eta_d[-1, 2] - want, 2 * math.pi)) < 1e-9, (follow, plan.eta_d[:, 2])
 
 
 def test_smoothing_weight_option_smooths_and_stays_safe():
@@ -296,6 +331,7 @@ def test_smoothing_weight_option_smooths_and_stays_safe():
 @pytest.mark.parametrize("kwargs, field", [
     ({"heading_max_turn": 0.0}, "heading_max_turn"),
     ({"heading_max_turn": 3.5}, "heading_max_turn"),
+    ({"heading_follow_reference": "yes"}, "heading_follow_reference"),
     ({"smoothing_weight": -0.1}, "smoothing_weight"),
 ])
 def test_new_settings_validation(kwargs, field):

@@ -256,17 +256,49 @@ class LocalPlannerSettings:
     """Absolute MIP gap at which HiGHS stops, m of summed tracking error (>= 0)."""
     warm_start: bool = True
     """Pass the best feasible of (shifted previous plan, clipped global reference) to HiGHS."""
-    heading_min_step: float = 0.02
-    """Planned steps shorter than this hold the previous heading, m (>= 0)."""
-    heading_max_turn: float = 1.5707963267948966
+    heading_min_step: float = 0.2
+    """Planned steps shorter than this hold the previous heading, m (>= 0). Default 0.2 m (0.4 m/s
+    at ts = 0.5 s; the paper's route speed is 0.5 m/s, 0.25 m a step): a slow step's direction
+    says little about where the hull should point, and turning the hull toward it excites the
+    heading loop. 0.02 m (the value until stop 25) took the direction of 0.1 m detours as
+    heading references (S3 at 65 s: a 1.4 rad pulse for one period, after which the FL-MPC
+    leader swung +-0.8 rad for 10 s on the design model itself); see ``heading_max_turn`` for
+    what the two changed, measured together."""
+    heading_max_turn: float = 0.7853981633974483
     """Planned steps whose direction turns by more than this (rad, in (0, pi]) from the
     heading held so far keep that heading in eq. (12): the vessel (fully actuated) backs or
-    crabs along it instead of turning round for one sample. pi = eq. (12) exactly. Default
-    pi/2: a step pointing backwards. Measured in ``testbed bench controllers`` (NMPC, the
-    followers passing the object): with pi the plans' back-and-forth steps turned into
-    heading references jumping by pi, and the followers spun at the 1 rad/s bound for ~20 s
-    (one full extra turn); with pi/2 the samples at |r| > 0.9 rad/s fell from 95 to 38 of 600
-    and the NMPC's iterations p99 from 51 to 14 (ipopt)."""
+    crabs along it instead of turning round for one sample. pi = eq. (12) exactly. A turn made
+    in steps of at most this each is followed step by step (the held heading moves with each
+    accepted step), and the held heading starts each plan at the global reference's
+    psi~(k), so route corners turn the hull when the reference does.
+
+    Default pi/4 (with ``heading_min_step`` 0.2 m; until stop 25: pi/2 and 0.02 m). The square
+    separation polygon gives axis-aligned detours, and their 90 deg kinks became heading
+    references that turned the hull by 90 deg for one or two periods. With the thrusters' lag
+    of the field plant (``plant.thrusters``) the FL-MPC's heading loop then rang: S3 seed 1,
+    field plant, yaw rate up to 4 rad/s, follower1 spinning three turns past the moored boat
+    and touching it (83.8 s). Measured with ``testbed run`` and the
+    ``guidance.local_planner.heading_max_turn`` / ``heading_min_step`` overrides (README,
+    "Heading references from the plan"):
+
+    * design model, S3: mean |r| over all vessels 0.36 -> 0.10 rad/s, p99 2.65 -> 1.34 rad/s;
+    * field plant, S3, S6, E3, fault_gnss_dropout, fault_thruster x seeds 1-4, 120 s: runs with
+      a contact 4 / 20 (one hull-hull) -> 1 / 20 (fault_gnss_dropout seed 2, dead reckoning in
+      the dropout); mean |r| 0.77 -> 0.50 rad/s;
+    * field plant, FL-MPC and NMPC scenarios x seeds 0-3: heading RMSE and thrust effort lower
+      in each (S3 0.92 -> 0.54 rad, 215 -> 176), table in the README;
+    * with ideal thrusters the field plant's mean |r| halves again (0.74 -> 0.35 rad/s, S3
+      seed 1): the remaining heading activity is the FL-MPC against the thrusters' lag, a
+      model mismatch of the paper's controller, not of the guidance.
+
+    Earlier (pi -> pi/2, ``testbed bench controllers``, NMPC followers passing the object): the
+    back-and-forth steps' pi jumps spun the followers at the 1 rad/s bound for ~20 s; with pi/2
+    the samples at |r| > 0.9 rad/s fell from 95 to 38 of 600."""
+    heading_follow_reference: bool = True
+    """A planned step within ``heading_max_turn`` of the global reference's heading at its row
+    sets the heading even when it turns more than that from the heading held so far (a route
+    corner the plan follows is turned where the plan turns, not one period late). False: the
+    hold as before stop 25 (compared with the held heading only)."""
     fallback: str = "brake"
     """Without a feasible plan: "brake" (the safe chain, "Fallback guarantees" in the module
     docstring), or the legacy chain with "previous_slow", "hold" or "global_clipped"."""
@@ -357,6 +389,9 @@ class LocalPlannerSettings:
         if not isinstance(self.warm_start, (bool, np.bool_)):
             raise ValueError(f"LocalPlannerSettings.warm_start = {self.warm_start!r}: must be true or false")
         coerce_float(self, "heading_min_step", 0.0)
+        if not isinstance(self.heading_follow_reference, (bool, np.bool_)):
+            raise ValueError(f"LocalPlannerSettings.heading_follow_reference = "
+                             f"{self.heading_follow_reference!r}: must be true or false")
         coerce_float(self, "heading_max_turn", 0.0, math.pi, lo_open=True)
         check_choice(self, "fallback", ("brake", "previous_slow", "hold", "global_clipped"))
         coerce_float(self, "brake_decel", 0.0, None, lo_open=True)
@@ -472,10 +507,12 @@ def _second_diff_norm(pos: np.ndarray, ND: np.ndarray) -> np.ndarray:
 
 
 def headings_from_positions(pos: np.ndarray, psi_seed: float, min_step: float,
-                            max_turn: float = math.pi) -> np.ndarray:
+                            max_turn: float = math.pi, ref_psi=None) -> np.ndarray:
     """Eq. (12) with the tiny-step hold and the reversing-step hold; psi(0) = psi(1);
     unwrapped near psi_seed. A step whose direction turns by more than max_turn from the
-    heading held so far keeps that heading (the vessel backs or crabs along it)."""
+    heading held so far keeps that heading (the vessel backs or crabs along it), unless it is
+    within max_turn of the global reference's heading at its row (``ref_psi``, (n,), optional):
+    a route corner the plan follows is turned where the plan turns."""
     n = len(pos)
     psi = np.empty(n)
     prev = psi_seed
@@ -483,7 +520,9 @@ def headings_from_positions(pos: np.ndarray, psi_seed: float, min_step: float,
     for i in range(1, n):
         if math.hypot(d[i - 1, 0], d[i - 1, 1]) > max(min_step, 1e-9):
             cand = math.atan2(d[i - 1, 1], d[i - 1, 0])
-            if abs(math.remainder(cand - prev, 2 * math.pi)) <= max_turn + 1e-12:
+            if (abs(math.remainder(cand - prev, 2 * math.pi)) <= max_turn + 1e-12
+                    or (ref_psi is not None
+                        and abs(math.remainder(cand - ref_psi[i], 2 * math.pi)) <= max_turn + 1e-12)):
                 prev = cand
         psi[i] = prev
     psi[0] = psi[1] if n > 1 else psi_seed
@@ -613,6 +652,8 @@ class LocalPlanner:
         N = len(ref) - 1
         p0 = np.asarray(p0, dtype=float)[:2]
         psi_seed = float(ref[0, 2]) if ref.shape[1] > 2 else 0.0
+        self._ref_psi = ref[:, 2] if (st.heading_follow_reference and ref.shape[1] > 2
+                                      and np.all(np.isfinite(ref[:, 2]))) else None
         if N < 1:
             pos = p0[None, :].copy()
             return self._finish(pos, psi_seed, Diagnostics(status="empty_horizon"), t0, 0, 0)
@@ -891,8 +932,10 @@ class LocalPlanner:
         return False
 
     def _finish(self, pos, psi_seed, diag, t0, nb, npairs) -> LocalPlan:
+        rp = getattr(self, "_ref_psi", None)
         psi = headings_from_positions(pos, psi_seed, self.settings.heading_min_step,
-                                      self.settings.heading_max_turn)
+                                      self.settings.heading_max_turn,
+                                      rp if rp is not None and len(rp) == len(pos) else None)
         self._prev = pos.copy()
         diag.solve_time_s = time.perf_counter() - t0
         return LocalPlan(pos, np.column_stack([pos, psi]), diag, nb, npairs)

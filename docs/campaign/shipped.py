@@ -23,7 +23,7 @@ from pathlib import Path
 
 
 def _one(job):
-    name, fidelity, seed = job
+    name, fidelity, seed, extra = job
     import testbed
 
     t0 = time.perf_counter()
@@ -32,6 +32,7 @@ def _one(job):
     ov = [f"plant.fidelity={fidelity}", "outputs.mcap=false", "outputs.plots=false", "outputs.video=false"]
     if seed is not None:
         ov.append(f"seed={seed}")
+    ov += list(extra)
     try:
         res = testbed.run(name, overrides=ov)
     except TestbedError as exc:          # e.g. a thruster fault needs the field plant's thrusters
@@ -52,13 +53,16 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=Path(__file__).with_name("shipped.md"))
     ap.add_argument("--seed", type=int, default=None, help="Every scenario at this seed (default: its own).")
     ap.add_argument("--plants", default="nominal,field", help="Comma-separated: nominal, field.")
+    ap.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                    help="A scenario override for every run (repeatable), e.g. "
+                         "guidance.local_planner.heading_max_turn=1.5708.")
     a = ap.parse_args(argv)
     from testbed.scenario.schema import registry
 
     plants = [p.strip() for p in a.plants.split(",") if p.strip()]
     if not plants or set(plants) - {"nominal", "field"}:
         ap.error(f"--plants {a.plants!r}: allowed nominal, field (comma-separated)")
-    jobs = [(n, f, a.seed) for n in registry() for f in plants]
+    jobs = [(n, f, a.seed, tuple(a.sets)) for n in registry() for f in plants]
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=a.workers) as ex:
         rows = list(ex.map(_one, jobs))
@@ -66,7 +70,8 @@ def main(argv=None) -> int:
     lines = ["# Every shipped scenario, nominal and field plant", "",
              f"`python docs/campaign/shipped.py --workers {a.workers}"
              + (f" --plants {a.plants}" if a.plants != "nominal,field" else "")
-             + (f" --seed {a.seed}" if a.seed is not None else "") + f"`; {len(rows)} runs, "
+             + (f" --seed {a.seed}" if a.seed is not None else "")
+             + "".join(f" --set {kv}" for kv in a.sets) + f"`; {len(rows)} runs, "
              f"{wall / 60:.1f} min wall. Full length, "
              + ("each scenario's own seed." if a.seed is None else f"seed {a.seed} for every scenario."), "",
              "| scenario | plant | vessels | hull-hull contacts | wall / obstacle | min separation (d_safe) | pair, time | time below d_safe |",
