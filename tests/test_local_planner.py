@@ -279,10 +279,9 @@ def test_reversing_step_keeps_heading_eq12_otherwise():
 
 
 def test_kinked_plan_keeps_heading_gradual_turn_followed():
-    """The default pi/4: a one-step sideways kink of the plan (the square separation polygon's
-    axis-aligned detours) keeps the heading, so the vessel crabs past; a turn made in steps of
-    <= 45 deg, a route corner the reference turns and a sideways move lasting two steps or
-    more are followed, as eq. (12) gives them."""
+    """The default pi/4: a sideways kink of the plan (the square separation polygon's axis-aligned
+    detours) keeps the heading, so the vessel crabs past; a turn made in steps of <= 45 deg is
+    followed step by step, as eq. (12) gives it."""
     from controllers.guidance.local_planner import headings_from_positions
 
     mt = LocalPlannerSettings().heading_max_turn
@@ -304,14 +303,6 @@ def test_kinked_plan_keeps_heading_gradual_turn_followed():
     ref_psi = np.array([0, 0, 0, 0, np.pi / 2, np.pi / 2, np.pi / 2])
     np.testing.assert_allclose(headings_from_positions(corner, 0.0, 0.02, mt, ref_psi)[4:], np.pi / 2, atol=1e-12)
     np.testing.assert_allclose(headings_from_positions(corner, 0.0, 0.02, mt)[4:], 0.0, atol=1e-12)
-    # a sideways move that persists (two steps or more, e.g. a formation change to the other
-    # side) turns the hull with it: crabbing would ask sway thrust the vessel lacks; a one-step
-    # kink does not (above). Only with heading_follow_reference (ref_psi given)
-    side = np.array([[0, 0], [0.5, 0], [1.0, 0], [1.0, 0.5], [1.0, 1.0], [1.0, 1.5], [1.5, 1.5]])
-    east = np.zeros(7)
-    np.testing.assert_allclose(headings_from_positions(side, 0.0, 0.02, mt, east)[3:6], np.pi / 2, atol=1e-12)
-    np.testing.assert_allclose(headings_from_positions(side, 0.0, 0.02, mt)[3:6], 0.0, atol=1e-12)
-    np.testing.assert_allclose(headings_from_positions(kink, 0.0, 0.02, mt, east), 0.0, atol=1e-12)
     # through the planner: a reference turning the corner gives the hull the new heading
     ref = np.column_stack([corner, ref_psi])[:, :3].astype(float)
     for follow, want in ((True, np.pi / 2), (False, 0.0)):

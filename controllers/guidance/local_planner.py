@@ -295,15 +295,10 @@ class LocalPlannerSettings:
     back-and-forth steps' pi jumps spun the followers at the 1 rad/s bound for ~20 s; with pi/2
     the samples at |r| > 0.9 rad/s fell from 95 to 38 of 600."""
     heading_follow_reference: bool = True
-    """A planned step that turns more than ``heading_max_turn`` from the heading held so far
-    sets the heading all the same when it is within that of the global reference's heading at
-    its row (a route corner the plan follows is turned where the plan turns, not one period
-    late) or when the next planned step continues within that of it (a sideways move that
-    persists, as in a formation change to the other side, is turned into: crabbing it asked
-    the sway thrust the vessel lacks; in campaign_0156 of the seed-0 campaign, a mirror change
-    of five vessels, the pi/4 hold without this touched, 2 hull-hull contacts at 0.91 m). Only a
-    one-step kink is held. False: the hold as before stop 25 (compared with the held heading
-    only)."""
+    """A planned step within ``heading_max_turn`` of the global reference's heading at its row
+    sets the heading even when it turns more than that from the heading held so far (a route
+    corner the plan follows is turned where the plan turns, not one period late). False: the
+    hold as before stop 25 (compared with the held heading only)."""
     fallback: str = "brake"
     """Without a feasible plan: "brake" (the safe chain, "Fallback guarantees" in the module
     docstring), or the legacy chain with "previous_slow", "hold" or "global_clipped"."""
@@ -515,27 +510,19 @@ def headings_from_positions(pos: np.ndarray, psi_seed: float, min_step: float,
                             max_turn: float = math.pi, ref_psi=None) -> np.ndarray:
     """Eq. (12) with the tiny-step hold and the reversing-step hold; psi(0) = psi(1);
     unwrapped near psi_seed. A step whose direction turns by more than max_turn from the
-    heading held so far keeps that heading (the vessel backs or crabs along it). With
-    ``ref_psi`` (the global reference's heading per row, (n,), optional) such a step sets the
-    heading all the same when it is within max_turn of ref_psi at its row (a route corner the
-    plan follows is turned where the plan turns) or when the next step continues within
-    max_turn of it (a move that persists, e.g. to the other side in a formation change: the
-    vessel turns into it instead of crabbing, which needs the sway thrust it lacks); a one-step
-    kink is held."""
+    heading held so far keeps that heading (the vessel backs or crabs along it), unless it is
+    within max_turn of the global reference's heading at its row (``ref_psi``, (n,), optional):
+    a route corner the plan follows is turned where the plan turns."""
     n = len(pos)
     psi = np.empty(n)
     prev = psi_seed
     d = np.diff(pos, axis=0)
-    lim = max(min_step, 1e-9)
     for i in range(1, n):
-        if math.hypot(d[i - 1, 0], d[i - 1, 1]) > lim:
+        if math.hypot(d[i - 1, 0], d[i - 1, 1]) > max(min_step, 1e-9):
             cand = math.atan2(d[i - 1, 1], d[i - 1, 0])
             if (abs(math.remainder(cand - prev, 2 * math.pi)) <= max_turn + 1e-12
                     or (ref_psi is not None
-                        and (abs(math.remainder(cand - ref_psi[i], 2 * math.pi)) <= max_turn + 1e-12
-                             or (i < n - 1 and math.hypot(d[i, 0], d[i, 1]) > lim
-                                 and abs(math.remainder(math.atan2(d[i, 1], d[i, 0]) - cand, 2 * math.pi))
-                                 <= max_turn + 1e-12)))):
+                        and abs(math.remainder(cand - ref_psi[i], 2 * math.pi)) <= max_turn + 1e-12)):
                 prev = cand
         psi[i] = prev
     psi[0] = psi[1] if n > 1 else psi_seed
