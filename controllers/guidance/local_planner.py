@@ -289,7 +289,12 @@ class LocalPlannerSettings:
       in each (S3 0.92 -> 0.54 rad, 215 -> 176), table in the README;
     * with ideal thrusters the field plant's mean |r| halves again (0.74 -> 0.35 rad/s, S3
       seed 1): the remaining heading activity is the FL-MPC against the thrusters' lag, a
-      model mismatch of the paper's controller, not of the guidance.
+      model mismatch of the paper's controller, not of the guidance;
+    * the price is sway: a crabbed sideways move needs the sway thrust the Roboat has less
+      of. The nominal seed-0 campaign: 199 / 200 runs without a hull-hull contact (200 / 200
+      before); campaign_0156 (five vessels mirroring their offsets) touches, 2 contacts at
+      0.91 m. Following a large turn when the next step continues it cleared that variant but
+      gave 197 / 200 over the campaign, so it was not kept.
 
     Earlier (pi -> pi/2, ``testbed bench controllers``, NMPC followers passing the object): the
     back-and-forth steps' pi jumps spun the followers at the 1 rad/s bound for ~20 s; with pi/2
