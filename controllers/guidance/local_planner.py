@@ -281,7 +281,7 @@ class LocalPlannerSettings:
     ``guidance.local_planner.heading_max_turn`` / ``heading_min_step`` overrides (README,
     "Heading references from the plan"):
 
-    * design model, S3: mean |r| over all vessels 0.36 -> 0.10 rad/s, p99 2.65 -> 1.34 rad/s;
+    * design model, S3: mean |r| over all vessels 0.36 -> 0.08 rad/s, p99 2.65 -> 1.34 rad/s;
     * field plant, S3, S6, E3, fault_gnss_dropout, fault_thruster x seeds 1-4, 120 s: runs with
       a contact 4 / 20 (one hull-hull) -> 1 / 20 (fault_gnss_dropout seed 2, dead reckoning in
       the dropout); mean |r| 0.77 -> 0.50 rad/s;
