@@ -136,7 +136,7 @@ import time
 
 import numpy as np
 
-from controllers.guidance._util import check_choice, coerce_float, coerce_int, unwrap_near
+from controllers.guidance._util import check_bool, check_choice, coerce_float, coerce_int, unwrap_near
 from controllers.protocol import Diagnostics
 
 try:  # highspy is a hard dependency of the project; import lazily-safe anyway
@@ -391,12 +391,9 @@ class LocalPlannerSettings:
         coerce_float(self, "recover_deviation", 0.0, None, lo_open=True)
         coerce_float(self, "mip_rel_gap", 0.0, 1.0, hi_open=True)
         coerce_float(self, "mip_abs_gap", 0.0)
-        if not isinstance(self.warm_start, (bool, np.bool_)):
-            raise ValueError(f"LocalPlannerSettings.warm_start = {self.warm_start!r}: must be true or false")
+        check_bool(self, "warm_start")
         coerce_float(self, "heading_min_step", 0.0)
-        if not isinstance(self.heading_follow_reference, (bool, np.bool_)):
-            raise ValueError(f"LocalPlannerSettings.heading_follow_reference = "
-                             f"{self.heading_follow_reference!r}: must be true or false")
+        check_bool(self, "heading_follow_reference")
         coerce_float(self, "heading_max_turn", 0.0, math.pi, lo_open=True)
         check_choice(self, "fallback", ("brake", "previous_slow", "hold", "global_clipped"))
         coerce_float(self, "brake_decel", 0.0, None, lo_open=True)
@@ -409,8 +406,7 @@ class LocalPlannerSettings:
         coerce_float(self, "smoothing_weight", 0.0)
         coerce_float(self, "max_deviation", 0.0, None, lo_open=True)
         coerce_float(self, "plan_consistency", 0.0, 100.0)
-        if not isinstance(self.lazy, (bool, np.bool_)):
-            raise ValueError(f"LocalPlannerSettings.lazy = {self.lazy!r}: must be true or false")
+        check_bool(self, "lazy")
         coerce_int(self, "max_rounds", 1, 50)
         coerce_int(self, "side_window", -1, 16)
         coerce_float(self, "active_margin", 0.0)
@@ -550,6 +546,9 @@ class LocalPlanner:
         """Extra separation per entry of the current plan's ``others`` (``plan``), m."""
         self._vessels_near = False
         """Whether the current plan's ``plan_consistency`` bound applies (``_boxes``)."""
+        self._ref_psi: np.ndarray | None = None
+        """The current plan's global reference headings for eq. (12)'s hold (``_finish``), or
+        None (``heading_follow_reference`` off, or a reference without finite headings)."""
         self._h = None
         self._last_check = None
         self._check_args = None
@@ -937,7 +936,7 @@ class LocalPlanner:
         return False
 
     def _finish(self, pos, psi_seed, diag, t0, nb, npairs) -> LocalPlan:
-        rp = getattr(self, "_ref_psi", None)
+        rp = self._ref_psi
         psi = headings_from_positions(pos, psi_seed, self.settings.heading_min_step,
                                       self.settings.heading_max_turn,
                                       rp if rp is not None and len(rp) == len(pos) else None)
