@@ -40,6 +40,21 @@ changes that touched in the 200-variant campaign (scenarios/campaign_failures/):
 margin and the follower planner's consistent yield order none touches; with the yield order
 alone campaign_0005 still does.
 
+Uncertainty margin (``uncertainty_margin`` k, an extension; 0 is the paper). With sensors the
+agent knows only its filter's estimate; the planner's d_safe is kept from where the vessel
+*thinks* it is. Its own position uncertainty, as a per-axis std s_own:
+  * with an integrity filter (``controllers.navigation.Navigator``: a second EKF whose
+    covariance is honest on the plant), s_own = |p_control - p_integrity| / k + s_int, so
+    that k s_own = the offset of the control estimate from the better one + k of that
+    one's per-axis std (s_int = sqrt(trace P_xy / 2));
+  * without one, s_own = sqrt(trace P_xy / 2) of the control filter itself.
+The MILP keeps k s_own more from every static point (their radii are raised by it; the
+agent's ``Estimate.own_margin``) and k sqrt(s_own^2 + s_j^2) more from vessel j, whose
+sqrt(2) s_j comes in j's messages (``Message.position_sigma``; the errors are independent).
+With RTK GNSS the margin is centimetres; in a GNSS dropout it grows with the dead-reckoning
+error the integrity filter states. The braking exits keep their stated bound without it,
+as with the neighbour margin. Without sensors (the nominal plant) s = 0.
+
 Outgoing message: pose = the observed pose; predicted positions = the controller's
 ``predicted_eta`` when it covers the reference horizon H, otherwise the reference the agent
 tracked (local plan + continuation, or the global reference when the local planner is off),
@@ -49,6 +64,7 @@ H + 1 rows at spacing ts: the shared predictions cover the controller's horizon.
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from collections import deque
 
@@ -97,6 +113,13 @@ class AgentSettings:
     a vessel that cannot keep to its predictions, e.g. with a dead thruster, is not one to
     hold a plan for)."""
 
+    uncertainty_margin: float = 2.0
+    """k of the uncertainty margin (module docstring, "Uncertainty margin"): the local planner
+    keeps k standard deviations of the position error more, k s_own from every static point
+    and k sqrt(s_own^2 + s_j^2) from vessel j (s = sqrt(trace P_xy / 2), the per-axis std of
+    this vessel's estimate and of the one j shares), in [0, 10]; 0 = off. Without sensors
+    (the nominal plant) s = 0 and nothing changes."""
+
     fault_accommodation: bool = True
     """When told a thruster failed (``thruster_status``), re-allocate the controller's wrench
     onto the thrusters that work (``controllers.fault_tolerance``); False: keep sending the
@@ -116,6 +139,23 @@ class AgentSettings:
         coerce_float(self, "neighbour_margin_max", 0.0, 100.0)
         if self.priority_error_limit is not None:
             coerce_float(self, "priority_error_limit", 0.0, 100.0, lo_open=True)
+        coerce_float(self, "uncertainty_margin", 0.0, 10.0)
+
+
+def _shared_sigma(m: Message) -> float:
+    """A message's position_sigma, m (0 when missing, negative or not finite)."""
+    s = float(getattr(m, "position_sigma", 0.0) or 0.0)
+    return s if (math.isfinite(s) and s > 0) else 0.0
+
+
+def _inflate(static_points: np.ndarray, by: float) -> np.ndarray:
+    """Static points (P, 2) or (P, 3) [x, y, radius] as (P, 3) with every radius + by, m."""
+    sp = np.asarray(static_points, dtype=float)
+    if sp.shape[1] == 2:
+        return np.column_stack([sp, np.full(len(sp), by)])
+    out = sp.copy()
+    out[:, 2] += by
+    return out
 
 
 def continue_plan(plan_eta: np.ndarray, gref: np.ndarray, min_step: float = 0.02) -> np.ndarray:
@@ -265,11 +305,23 @@ class Agent:
     def step(self, obs: Observation | Measurements, messages: list[Message], t: float) -> AgentOutput:
         st = self.settings
         estimate = None
-        if isinstance(obs, Measurements):
+        sigma_own = 0.0
+        navigated = isinstance(obs, Measurements)
+        if navigated:
             if self.navigation is None:
                 raise ValueError(f"{self.vessel_id}: given measurements but the agent has no navigation filter")
             obs, sigma = self.navigation.observe(obs)
-            estimate = Estimate(obs.eta.copy(), obs.nu.copy(), sigma)
+            sigma_own = float(sigma) if math.isfinite(sigma) else 0.0
+        # own position uncertainty as a per-axis std s_own (module docstring, "Uncertainty margin")
+        k_u = st.uncertainty_margin
+        s_own = sigma_own / math.sqrt(2.0)
+        unc = self.navigation.uncertainty() if navigated else None
+        if unc is not None and k_u > 0 and all(math.isfinite(v) for v in unc):
+            s_own = unc[0] / k_u + unc[1] / math.sqrt(2.0)
+        r_own = k_u * s_own
+        shared_sigma = math.sqrt(2.0) * s_own if k_u > 0 else sigma_own
+        if navigated:
+            estimate = Estimate(obs.eta.copy(), obs.nu.copy(), sigma_own, r_own)
         ts = float(self.controller.ts)
         Np = self.plan_horizon
         N = self.reference_horizon
@@ -303,6 +355,12 @@ class Agent:
             margins = self.neighbour_margins(t, errors)
             keep = [k for k, o in enumerate(others) if np.all(np.isfinite(o))]
             extra = [margins[latest[k].vessel_id] for k in keep]
+            static = self.static_points
+            if k_u > 0:
+                extra = [e + k_u * math.hypot(s_own, _shared_sigma(latest[k]) / math.sqrt(2.0))
+                         for e, k in zip(extra, keep)]
+                if r_own > 0 and len(static):
+                    static = _inflate(static, r_own)
             priority_over = getattr(self.guidance, "priority_over", None)
             prio = None if priority_over is None else [priority_over(latest[k].vessel_id) for k in keep]
             if prio is not None and st.priority_error_limit is not None:
@@ -314,7 +372,7 @@ class Agent:
             nu = np.asarray(obs.nu, dtype=float)
             c, s = np.cos(eta[2]), np.sin(eta[2])
             v0 = np.array([c * nu[0] - s * nu[1], s * nu[0] + c * nu[1]])   # NED velocity (eq. 2)
-            plan = self.local_planner.plan(eta, gref[:Np + 1], ts, others, self.static_points, v0=v0,
+            plan = self.local_planner.plan(eta, gref[:Np + 1], ts, others, static, v0=v0,
                                            other_margins=extra, other_priority=prio)
             ref = plan.eta_d
             if N > Np:
@@ -334,7 +392,8 @@ class Agent:
         else:
             pred = ref
         msg = Message(vessel_id=self.vessel_id, stamp=float(t), pose=eta.copy(),
-                      predicted=np.array(pred[:, :2]), predicted_psi=np.array(pred[:, 2]), dt=ts)
+                      predicted=np.array(pred[:, :2]), predicted_psi=np.array(pred[:, 2]), dt=ts,
+                      position_sigma=shared_sigma)
         u = produced = np.asarray(out.u, dtype=float)
         if self._thrusters is not None and st.fault_accommodation:
             if self.params is None:

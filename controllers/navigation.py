@@ -104,6 +104,13 @@ class EKFSettings:
     max_predict_dt: float = 0.05
     """Longest single prediction step, s (> 0); longer intervals are split (RK4 accuracy
     and the first-order Jacobian: the model's fastest time constant is m33/Nr = 1.65 s)."""
+    thrust_time_constant: float = 0.0
+    """First-order lag of the thrusters the filter predicts with, s (>= 0; 0: the thrust
+    acts as commanded, the design model's assumption). The prediction then uses, over each
+    sub-step, the mean of the commanded thrust passed through this lag (and
+    ``thrust_rate_limit``): the vessel's own actuator data sheet, not the plant's state."""
+    thrust_rate_limit: float = math.inf
+    """Largest thrust slew rate the filter's thruster lag allows, N/s (> 0; inf = none)."""
     gate_chi2: float = math.inf
     """Innovation gate: a reading with normalised innovation squared above this is
     rejected (> 0; inf = no gate; 13.8 is the 99.9 % point for 2 DOF)."""
@@ -119,6 +126,11 @@ class EKFSettings:
             _check(isinstance(v, (int, float)) and math.isfinite(v) and v > 0, name, v, "a finite number > 0")
         _check(isinstance(self.gnss_bias_tau, (int, float)) and self.gnss_bias_tau > 0,
                "gnss_bias_tau", self.gnss_bias_tau, "> 0 (math.inf allowed)")
+        _check(isinstance(self.thrust_time_constant, (int, float)) and math.isfinite(self.thrust_time_constant)
+               and self.thrust_time_constant >= 0, "thrust_time_constant", self.thrust_time_constant,
+               "a finite number >= 0")
+        _check(isinstance(self.thrust_rate_limit, (int, float)) and self.thrust_rate_limit > 0,
+               "thrust_rate_limit", self.thrust_rate_limit, "> 0 (math.inf allowed)")
         _check(isinstance(self.gate_chi2, (int, float)) and self.gate_chi2 > 0,
                "gate_chi2", self.gate_chi2, "> 0 (math.inf allowed)")
 
@@ -206,6 +218,7 @@ class EKF:
         x[2] = wrap_angle(x[2])
         self.x, self.P, self.t = x, 0.5 * (P + P.T), float(t0)
         self._history: list[_Op] = []
+        self._u_act = np.zeros(4)   # thrust of the filter's thruster lag, N
 
     def estimate(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(eta_hat (3,), nu_hat (3,), P (6, 6) of [eta; nu]) at the filter time ``self.t``."""
@@ -260,12 +273,42 @@ class EKF:
                 self._history.append(_Op(self.t, self.x.copy(), self.P.copy(), "predict", u=u_thr.copy(), dt=h))
             self._predict_once(u_thr, h)
 
+    def _predict_commanded(self, u_cmd: np.ndarray, dt: float) -> None:
+        """Propagate by dt with the thrust u_cmd commanded (held): as it is, or through the
+        thruster lag of the settings (each sub-step with the lagged thrust's mean over it,
+        recorded so that a replay repeats it exactly)."""
+        s = self.settings
+        T, rate = s.thrust_time_constant, s.thrust_rate_limit
+        if T <= 0 and not math.isfinite(rate):
+            self._predict(u_cmd, dt)
+            return
+        u_cmd = np.asarray(u_cmd, dtype=float)
+        steps = max(1, math.ceil(dt / s.max_predict_dt - 1e-9))
+        h = dt / steps
+        for _ in range(steps):
+            u0 = self._u_act
+            if T > 0:
+                a = math.exp(-h / T)
+                u1 = u_cmd + (u0 - u_cmd) * a
+                mean = u_cmd + (u0 - u_cmd) * (T / h) * (1.0 - a)
+            else:   # a ramp at the slew rate up to the command (within h when not "fast" below)
+                du = u_cmd - u0
+                u1, mean = u_cmd.copy(), u_cmd - du * np.abs(du) / (2.0 * rate * h)
+            lim = rate * h
+            fast = np.abs(u1 - u0) > lim
+            if fast.any():   # slew-limited: a ramp at the rate, its mean the midpoint
+                u1 = np.where(fast, u0 + np.sign(u1 - u0) * lim, u1)
+                mean = np.where(fast, 0.5 * (u0 + u1), mean)
+            self._predict(mean, h)
+            self._u_act = u1
+
     def predict(self, u_thr, dt: float) -> None:
-        """Propagate the estimate by dt (s) with the thrust u_thr (4,) N held constant."""
+        """Propagate the estimate by dt (s) with the thrust u_thr (4,) N commanded (held
+        constant; through the settings' thruster lag if it has one)."""
         if not (math.isfinite(dt) and dt >= 0):
             raise ValueError(f"EKF.predict: dt = {dt!r}: must be a finite number >= 0")
         if dt > 0:
-            self._predict(u_thr, dt)
+            self._predict_commanded(np.asarray(u_thr, dtype=float), dt)
             self._trim()
 
     # --- updates ----------------------------------------------------------------------------
@@ -434,8 +477,8 @@ class EKF:
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Advance the filter to time t and fuse ``measurements``.
 
-        ``u_applied`` (4,) N is the thrust held since the previous call (zero-order hold over
-        [self.t, t]). Readings are taken in stamp order: those stamped in (self.t, t] are fused
+        ``u_applied`` (4,) N is the thrust commanded since the previous call (zero-order hold
+        over [self.t, t]; through the settings' thruster lag if it has one). Readings are taken in stamp order: those stamped in (self.t, t] are fused
         on the way (predict to the stamp, update, go on), those stamped at or before self.t
         by rollback and replay, any stamped after t at once (as if at the filter time).
         Returns ``estimate()`` at t.
@@ -445,10 +488,10 @@ class EKF:
         u = np.asarray(u_applied, dtype=float)
         for m in sorted(measurements, key=lambda m: m.stamp):
             if self.t + _EPS_T < m.stamp <= t + _EPS_T:
-                self._predict(u, m.stamp - self.t)
+                self._predict_commanded(u, m.stamp - self.t)
             self.update(m)
         if t > self.t + _EPS_T:
-            self._predict(u, t - self.t)
+            self._predict_commanded(u, t - self.t)
         self.t = max(self.t, float(t))
         self._trim()
         return self.estimate()
@@ -472,19 +515,39 @@ class Navigator:
     the vessel was told of (``controllers.fault_tolerance``) is in the thrust it is fed.
 
     ``initial``: ((x, y, psi), (u, v, r)) the filter starts from at t0 (the scenario's
-    initial state: what the crew would enter before casting off)."""
+    initial state: what the crew would enter before casting off).
+
+    Integrity (``integrity``: EKFSettings, optional). The estimate handed to the controller
+    comes from ``ekf`` (the control filter), whatever its tuning; a filter tuned for control
+    need not state its error honestly (the design-model EKF on the field plant: NEES 54 with
+    GNSS, 8-120 in a dropout). A second EKF, ``integrity_ekf``, with settings whose stated
+    covariance holds on the plant (the field preset's: the thrusters' lag in the prediction,
+    acceleration noise set by the NEES), is fed the same readings and thrust. Its estimate
+    is the better one of where the vessel is, and ``uncertainty()`` gives how far the
+    control estimate may be off: the offset between the two and the integrity filter's
+    position sigma. The agent's planner keeps a margin from them (``controllers.agent``)."""
 
     def __init__(self, params: FossenParams, settings: EKFSettings | None = None,
-                 initial=((0.0, 0.0, 0.0), (0.0, 0.0, 0.0)), t0: float = 0.0) -> None:
+                 initial=((0.0, 0.0, 0.0), (0.0, 0.0, 0.0)), t0: float = 0.0,
+                 integrity: EKFSettings | None = None) -> None:
         self.params = params
         self.ekf = EKF(params, settings)
+        self.integrity_ekf = None if integrity is None else EKF(params, integrity)
         self.initial = (np.asarray(initial[0], dtype=float), np.asarray(initial[1], dtype=float))
         self.t0 = float(t0)
         self.reset()
 
     def reset(self) -> None:
-        self.ekf.reset(np.r_[self.initial[0], self.initial[1]], None, self.t0)
+        for e in (self.ekf, self.integrity_ekf):
+            if e is not None:
+                e.reset(np.r_[self.initial[0], self.initial[1]], None, self.t0)
         self.u_cmd = np.zeros(4)
+        self._uncertainty = (0.0, math.sqrt(2.0))   # P0 = identity
+
+    def uncertainty(self) -> tuple[float, float] | None:
+        """(|p_control - p_integrity| m, integrity position sigma m) at the latest
+        ``observe``; None without an integrity filter."""
+        return None if self.integrity_ekf is None else self._uncertainty
 
     def commanded(self, u) -> None:
         """The thrust the agent sends from now on (N): held until the next call."""
@@ -500,4 +563,11 @@ class Navigator:
             ekf.step(max(float(t_arrival), ekf.t), readings, self.u_cmd)
         eta, nu, P = ekf.step(max(float(meas.t), ekf.t), [], self.u_cmd)
         sigma = float(np.sqrt(max(0.0, P[0, 0] + P[1, 1])))
+        ie = self.integrity_ekf
+        if ie is not None:
+            for t_arrival, readings in meas.batches:
+                ie.step(max(float(t_arrival), ie.t), readings, self.u_cmd)
+            eta_i, _, P_i = ie.step(max(float(meas.t), ie.t), [], self.u_cmd)
+            self._uncertainty = (float(np.hypot(*(eta[:2] - eta_i[:2]))),
+                                 float(np.sqrt(max(0.0, P_i[0, 0] + P_i[1, 1]))))
         return Observation(float(meas.t), eta, nu), sigma

@@ -81,6 +81,9 @@ class Estimate:
     """Estimated body velocity [u, v, r]."""
     position_sigma: float
     """sqrt(trace of the position covariance), m."""
+    own_margin: float = 0.0
+    """The extra distance the local planner kept from static points for this vessel's own
+    position uncertainty, m (``controllers.agent``, "Uncertainty margin")."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -98,6 +101,10 @@ class Message:
     """Predicted headings, shape (Np + 1,), rad."""
     dt: float
     """Spacing of the predictions, s."""
+    position_sigma: float = 0.0
+    """The sender's position uncertainty, sqrt(trace of its estimate's position covariance),
+    m (>= 0; 0: the pose is exact, e.g. without sensors). Receivers keep a margin from it
+    (``controllers.agent``, "Uncertainty margin")."""
 
 
 def resample_prediction(msg: Message, t: float, n: int, ts: float, extrapolate: bool) -> np.ndarray:

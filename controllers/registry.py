@@ -195,7 +195,8 @@ def make_agent(vessel_id: str, controller: str | Any, params: FossenParams,
     role "leader" needs ``route`` (a ``Route``, or a mapping {waypoints, speed, closed});
     role "follower" needs ``leader_id``. ``controller`` is a spec (module docstring) or a
     ready Controller object. Settings may be dataclass instances or plain mappings.
-    ``navigation``: {"settings": EKFSettings mapping, "initial": ((x, y, psi), (u, v, r))}
+    ``navigation``: {"settings": EKFSettings mapping, "initial": ((x, y, psi), (u, v, r)),
+    "integrity": the integrity EKF's settings mapping or None (``Navigator``)}
     gives the agent its own EKF (the vessel has sensors), or None. ``fleets``: vessel -> the
     leader of its fleet, for a follower's yield rules (``FollowerSettings.spacing = "safe"``)
     and a leader's giving way (``LeaderSettings.give_way``).
@@ -231,8 +232,10 @@ def make_agent(vessel_id: str, controller: str | Any, params: FossenParams,
     if navigation is not None:
         from controllers.navigation import Navigator
 
+        integ = navigation.get("integrity")
         nav = Navigator(params, make_navigation_settings(navigation.get("settings")),
-                        navigation.get("initial", ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))))
+                        navigation.get("initial", ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))),
+                        integrity=None if integ is None else make_navigation_settings(integ))
     return Agent(vessel_id, guidance, ctrl, lp, static_points, ast, navigation=nav, params=params)
 
 

@@ -264,3 +264,58 @@ def test_priority_error_limit_plans_round_a_vessel_that_cannot_keep_its_word():
     assert "consistency lifted" not in status[1.0], status       # not held for B at all
     assert 2.4 - 1e-6 <= dist[None] <= 2.4 + 0.3, dist          # the lift keeps the 0.5 m more
     assert 2.4 - 1e-6 <= dist[1.0] <= 2.4 + 0.3, dist           # + the bound's 0.5 m
+
+
+def test_uncertainty_margin_from_a_shared_position_sigma():
+    """A vessel that says its own position is uncertain (``Message.position_sigma``) is given
+    k sqrt(s_own^2 + s_j^2) more room, s = sigma / sqrt(2) per axis; 0 or k = 0: no extra.
+    Vessel A, at rest at the start of its route, plans towards B stopped on it 3.5 m ahead
+    (its 5 s plan would reach 2 m from B)."""
+    route = Route(np.array([[0.0, 0.0], [60.0, 0.0]]), speed=1.0)
+    B = np.array([3.5, 0.0])
+    obs = Observation(0.0, np.zeros(3), np.zeros(3))
+
+    def min_dist(sigma, **ast):
+        a = make_agent("A", StubController(), PARAMS, route=route,
+                       agent_settings={"neighbour_margin": "none", **ast})
+        m = _stopped_msg("B", 0.0, B)
+        m = Message(m.vessel_id, m.stamp, m.pose, m.predicted, m.predicted_psi, m.dt, position_sigma=sigma)
+        out = a.step(obs, [m], 0.0)
+        return (float(np.linalg.norm(out.reference[1:, :2] - B, axis=1).min()),
+                a.local_planner.settings.plan_consistency)
+
+    base = 1.5 + 0.4                                                # d_safe_vessel + margin
+    d0, c_ = min_dist(0.0)
+    assert base + c_ - 1e-6 <= d0 <= base + c_ + 0.3
+    d1, _ = min_dist(0.5)                                           # k = 2: 2 * 0.5 / sqrt(2)
+    extra = 2.0 * 0.5 / np.sqrt(2.0)
+    assert base + c_ + extra - 1e-6 <= d1 <= base + c_ + extra + 0.3
+    d2, _ = min_dist(0.5, uncertainty_margin=0.0)
+    assert d2 == pytest.approx(d0, abs=1e-9)
+    with pytest.raises(ValueError, match="uncertainty_margin"):
+        AgentSettings(uncertainty_margin=-1.0)
+
+
+def test_uncertainty_margin_from_the_own_estimate_in_a_gnss_dropout():
+    """With no GNSS reading the agent's EKF has only compass and gyro: its position sigma is
+    the initial one (P0 = identity: sqrt(2) m) and grows; the planner keeps k s_own more from
+    a static point on the track (4.2 m ahead; the 5 s plan would reach 1.5 m from it), and the
+    outgoing message carries the sigma it planned with."""
+    from controllers.protocol import Measurement, Measurements
+
+    route = Route(np.array([[0.0, 0.0], [60.0, 0.0]]), speed=1.0)
+    rock = np.array([[4.2, 0.0]])
+    readings = (0.0, (Measurement("heading", 0.0, np.array([0.0])), Measurement("gyro", 0.0, np.array([0.0]))))
+    for k_u in (2.0, 1.0, 0.0):
+        a = make_agent("A", StubController(), PARAMS, route=route, static_points=rock,
+                       agent_settings={"uncertainty_margin": k_u},
+                       navigation={"settings": {}, "initial": ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))})
+        out = a.step(Measurements(0.0, (readings,)), [], 0.0)
+        sigma = out.estimate.position_sigma
+        assert sigma == pytest.approx(np.sqrt(2.0), rel=1e-6)
+        assert out.message.position_sigma == pytest.approx(sigma, rel=1e-12)
+        d = np.linalg.norm(out.reference[1:, :2] - rock[0], axis=1).min()
+        want = 1.5 + 0.4 + k_u * sigma / np.sqrt(2.0)               # d_safe_obstacle + margin + k s
+        assert d >= want - 1e-6, (k_u, sigma, d, want)
+        if k_u > 0:
+            assert d <= want + 0.3, (k_u, sigma, d, want)           # the bound is what holds it

@@ -61,7 +61,7 @@ def _expected(rec) -> dict[str, dict[str, np.ndarray]]:
         exp[f"{v}_control"] = ctl
         if f"/{v}/estimate" in jm:
             exp[f"{v}_estimate"] = {k: np.array([num(m[k]) for m in jm[f"/{v}/estimate"]])
-                                    for k in ("t", "x", "y", "psi", "u", "v", "r", "position_sigma")}
+                                    for k in ("t", "x", "y", "psi", "u", "v", "r", "position_sigma", "own_margin")}
     exp["events"] = {"t": np.array([e.t for e in rec.events]),
                      "name": np.array([e.name for e in rec.events], dtype=object),
                      "message": np.array([e.message for e in rec.events], dtype=object)}

@@ -209,3 +209,67 @@ def test_fault_scenarios_complete_and_log_fault_and_response(tmp_path, name, ove
         s0 = float(start.split("leader ")[1].split(" m")[0])
         s1 = float(end.split("leader ")[1].split(" m")[0])
         assert s1 > 2 * s0          # the EKF's uncertainty grew while dead-reckoning
+
+
+def test_field_preset_filter_settings_merge_with_a_scenarios_own():
+    """The field preset carries its agents' integrity filter (FIELD_INTEGRITY); a scenario
+    that sets some EKF or sensor fields keeps the preset's others; false switches it off."""
+    from testbed.world.environment import FIELD_INTEGRITY, resolve_plant_spec
+
+    sc, _ = load("S3", ["plant.fidelity=field", "plant.sensors.integrity.gate_chi2=13.8",
+                        "plant.sensors.gyro.noise_density=0.0002", "plant.sensors.ekf.gate_chi2=20.0"])
+    eff = resolve_plant_spec(sc.plant)["sensors"]
+    assert eff["integrity"] == {**FIELD_INTEGRITY, "gate_chi2": 13.8}
+    assert eff["ekf"] == {"gate_chi2": 20.0}                   # the control filter: EKFSettings defaults
+    assert eff["gyro"] == {"rate_hz": 10.0, "noise_density": 0.0002}
+    assert FIELD_INTEGRITY["thrust_time_constant"] == ThrusterSettings().time_constant
+    assert FIELD_INTEGRITY["thrust_rate_limit"] == ThrusterSettings().rate_limit
+    sim = Simulation.from_scenario("S3", overrides=["plant.fidelity=field", "plant.sensors.integrity=false",
+                                                    "outputs.mcap=false"])
+    sim.reset()
+    assert all(a.navigation.integrity_ekf is None for a in sim.agents.values())
+    sc, _ = load("S3", [])
+    assert "sensors" not in resolve_plant_spec(sc.plant)          # nominal: no sensors at all
+
+
+def _dropout_stats(overrides):
+    """Over a 10 s GNSS dropout (10-20 s) of fault_gnss_dropout, every vessel, each control
+    instant: mean position NEES 2 (e / sigma)^2 (sigma^2 = trace P_xy) of the control filter
+    and of the integrity filter, and the share of instants at which the control estimate's
+    true error is within the planner's own margin."""
+    sim = Simulation.from_scenario("fault_gnss_dropout", overrides=[
+        "timing.duration=21", "outputs.mcap=false", "plant.sensors.gnss_dropouts=[[10.0, 20.0]]"] + overrides)
+    sim.reset()
+    n_c, n_i, cover = [], [], []
+    while not sim.done:
+        truth = sim.states()
+        sim.step()
+        t = sim.plant.time
+        if not 10.5 <= t <= 20.0:
+            continue
+        for n, out in sim.last_outputs.items():
+            p = np.asarray(truth[n][0])[:2]
+            est = out.estimate
+            e = float(np.hypot(*(est.eta[:2] - p)))
+            n_c.append(2.0 * (e / est.position_sigma) ** 2)
+            cover.append(e <= est.own_margin)
+            ie = sim.agents[n].navigation.integrity_ekf
+            if ie is not None:
+                eta_i, _, P_i = ie.estimate()
+                n_i.append(float(np.sum((eta_i[:2] - p) ** 2) / (P_i[0, 0] + P_i[1, 1]) * 2.0))
+    return float(np.mean(n_c)), (float(np.mean(n_i)) if n_i else None), float(np.mean(cover))
+
+
+def test_field_integrity_filter_is_consistent_in_a_gnss_dropout():
+    """Dead reckoning on the field plant. The control filter (the design-model EKF the
+    controllers get) is overconfident several times over; the integrity filter (the
+    thrusters' lag in its prediction, acceleration noise set by the NEES) is consistent, mean
+    NEES below 4 (2 is the dimension; measured over seeds 0-12, 100 s runs: 0.6-2.4), and the
+    planner's own margin (offset between the two + k sigma) covers the control estimate's true
+    error at nearly every instant, where k sigma of the control filter alone would not."""
+    nees_c, nees_i, cover = _dropout_stats([])
+    assert nees_i is not None and nees_i < 4.0, (nees_c, nees_i)
+    assert nees_c > 2.5 * nees_i, (nees_c, nees_i)
+    assert cover >= 0.9, cover
+    _, none, cover_alone = _dropout_stats(["plant.sensors.integrity=false"])
+    assert none is None and cover_alone < 0.5, cover_alone

@@ -294,3 +294,53 @@ def test_scalar_update_matches_the_general_form(opts):
         for i in range(2):
             np.testing.assert_array_equal(a.last_innovation[kind][i], b.last_innovation[kind][i])
     assert 0 < n_gated < 300
+
+
+@pytest.mark.parametrize("T, rate", [(0.15, math.inf), (0.0, 10.0), (0.15, 100.0)])
+def test_ekf_thruster_lag_predicts_the_lagged_thrust(params, T, rate):
+    """With ``thrust_time_constant`` / ``thrust_rate_limit`` the filter predicts with the
+    commanded thrust through a first-order lag and a slew limit: after a step command its
+    mean follows the design model driven by that lagged thrust (integrated here on a 1 ms
+    grid), to 2 mm in 3 s, and not the design model driven by the step (>= 3 cm off)."""
+    u_cmd = np.array([12.0, 12.0, 3.0, -3.0])   # N: surge and a turn
+    x0 = np.zeros(6)
+
+    def lagged(t_end, h=1e-3):
+        x, ua = x0.copy(), np.zeros(4)
+        for _ in range(int(round(t_end / h))):
+            ub = u_cmd + (ua - u_cmd) * math.exp(-h / T) if T > 0 else u_cmd.copy()
+            ub = ua + np.clip(ub - ua, -rate * h, rate * h)
+            x = rk4_step(x, 0.5 * (ua + ub), params, h)
+            ua = ub
+        return x
+
+    ekf = EKF(params, EKFSettings(thrust_time_constant=T, thrust_rate_limit=rate))
+    plain = EKF(params)
+    for e in (ekf, plain):
+        e.reset(x0, np.eye(6) * 1e-4)
+        for k in range(1, 31):                       # 0.1 s calls, as the navigator's batches
+            e.step(0.1 * k, [], u_cmd)
+    ref = lagged(3.0)
+    assert np.linalg.norm(ekf.x[:2] - ref[:2]) < 2e-3
+    assert abs(wrap_angle(ekf.x[2] - ref[2])) < 2e-3
+    assert np.linalg.norm(plain.x[:2] - ref[:2]) > 3e-2
+    # a late fix is fused by replay with the lagged thrust it recorded: as in order
+    fix = Measurement("gnss", 2.42, ref[:2] + 0.05)
+    late, inorder = (EKF(params, EKFSettings(thrust_time_constant=T, thrust_rate_limit=rate)) for _ in range(2))
+    for e in (late, inorder):
+        e.reset(x0, np.eye(6) * 0.1)
+        for k in range(1, 25):
+            e.step(0.1 * k, [], u_cmd)
+    late.step(2.5, [], u_cmd)
+    late.step(2.5, [fix], u_cmd)
+    inorder.step(2.5, [fix], u_cmd)
+    assert late.stats["replayed"] == 1
+    (ea, na, Pa), (eb, nb, Pb) = late.estimate(), inorder.estimate()
+    np.testing.assert_allclose(np.r_[ea, na], np.r_[eb, nb], atol=1e-4)
+    # the covariance to 2 % (or 1e-3 of its largest entry): the replay splits its steps
+    # elsewhere, so the Jacobians differ
+    np.testing.assert_allclose(Pa, Pb, rtol=2e-2, atol=1e-3 * np.abs(Pb).max())
+    with pytest.raises(ValueError, match="thrust_time_constant"):
+        EKFSettings(thrust_time_constant=-0.1)
+    with pytest.raises(ValueError, match="thrust_rate_limit"):
+        EKFSettings(thrust_rate_limit=0.0)

@@ -14,7 +14,7 @@ Tables (NED, SI; ``t`` is simulated time in s), read with :func:`testbed.logs.lo
   component ``<component>_solve_time_ms, _iterations, _status, _fallback, _failed`` (the last two
   flags: a fallback command was used, the solve failed);
 * ``<vessel>_estimate`` (only with sensors on): the agent's EKF estimate ``t, x, y, psi, u,
-  v, r, position_sigma``;
+  v, r, position_sigma, own_margin`` (the planner's margin for its own position uncertainty);
 * ``events``: ``t, level, name, message``;
 * ``kpis``: ``key`` (dotted, e.g. ``vessels.leader.control_rmse``), ``value`` (number, NaN if
   not numeric) and ``text`` (the value as text).
@@ -185,7 +185,7 @@ def run_tables(rec: RunRecord) -> dict[str, dict[str, np.ndarray]]:
         est = jm.get(f"/{v}/estimate", [])
         if est:
             tables[f"{v}_estimate"] = {k: np.array([_num(m.get(k)) for m in est], dtype=float)
-                                       for k in ("t", *STATE_FIELDS, "position_sigma")}
+                                       for k in ("t", *STATE_FIELDS, "position_sigma", "own_margin")}
     ev = rec.events
     tables["events"] = {"t": np.array([e.t for e in ev], dtype=float),
                         "level": np.array([e.level for e in ev], dtype=object),

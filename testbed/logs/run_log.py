@@ -166,8 +166,10 @@ SCHEMAS: dict[str, dict] = {
             "v": _num("estimated sway velocity [m/s]"),
             "r": _num("estimated yaw rate [rad/s]"),
             "position_sigma": _num("sqrt of the trace of the position covariance [m]"),
+            "own_margin": _num("extra distance the local planner kept from obstacles for the "
+                               "vessel's own position uncertainty [m] (integrity filter)"),
         },
-        ["t", "x", "y", "psi", "u", "v", "r", "position_sigma"],
+        ["t", "x", "y", "psi", "u", "v", "r", "position_sigma", "own_margin"],
     ),
     "testbed.Thrust": _schema(
         "testbed.Thrust",
@@ -238,7 +240,7 @@ SCHEMAS: dict[str, dict] = {
 
 # the keys of the flat records after "t" (testbed/logs/flat_json.py)
 _STATE_KEYS = ("x", "y", "psi", "u", "v", "r")
-_ESTIMATE_KEYS = ("x", "y", "psi", "u", "v", "r", "position_sigma")
+_ESTIMATE_KEYS = ("x", "y", "psi", "u", "v", "r", "position_sigma", "own_margin")
 _ERROR_KEYS = ("position_error", "heading_error", "heading_reference", "guidance_error")
 _SOLVER_FIELDS = ("t", "solve_time_ms", "iterations", "status", "fallback", "failed")
 _SOLVER_KEYS = frozenset(_SOLVER_FIELDS[1:])
@@ -832,12 +834,13 @@ class RunLog:
                 topic = topics[c.topic] = [(c.topic, "testbed.SolverDiagnostics")]
             c.topics, c.messages = topic, [h[:-1] + tail]
 
-    def log_estimate(self, t: float, vessel: str, eta, nu, position_sigma: float) -> None:
+    def log_estimate(self, t: float, vessel: str, eta, nu, position_sigma: float,
+                     own_margin: float = 0.0) -> None:
         """JSON /<vessel>/estimate: the agent's navigation estimate (sensors on)."""
         if self._closed:
             return
         e = (np.asarray(eta, dtype=float).reshape(3).tolist() + np.asarray(nu, dtype=float).reshape(3).tolist()
-             + [float(position_sigma)])
+             + [float(position_sigma), float(own_margin)])
         self._queue(self._write_call, _Flat(float(t), f"/{vessel}/estimate", "testbed.Estimate", _ESTIMATE_KEYS, e))
 
     def log_error(self, t: float, vessel: str, position_error, heading_error, heading_reference,

@@ -26,9 +26,9 @@ def build_agents(sc: Scenario, design: dict[str, FossenParams], cmap, navigation
                  controllers: dict | None = None) -> dict:
     """One agent per vessel.
 
-    ``navigation``: vessel -> EKF settings mapping for the vessels whose agent estimates its
-    own state from measurements (sensors on); the filter starts from the scenario's initial
-    state. ``controllers``: vessel -> a ready Controller object that replaces the scenario's
+    ``navigation``: vessel -> {"settings": EKF settings mapping, "integrity": the integrity
+    EKF's or None} for the vessels whose agent estimates its own state from measurements
+    (sensors on); the filters start from the scenario's initial state. ``controllers``: vessel -> a ready Controller object that replaces the scenario's
     (FormationEnv's learner)."""
     static = cmap.point_masses(sc.guidance.point_spacing)
     lp_settings = {"d_safe_vessel": sc.guidance.d_safe, "d_safe_obstacle": sc.guidance.d_safe,
@@ -58,8 +58,7 @@ def build_agents(sc: Scenario, design: dict[str, FossenParams], cmap, navigation
             # margin (make_agent fills it in from the planner's settings)
         if v.name in navigation:
             i = v.initial
-            kw["navigation"] = {"settings": navigation[v.name],
-                                "initial": ((i.x, i.y, i.psi), (i.u, i.v, i.r))}
+            kw["navigation"] = {**navigation[v.name], "initial": ((i.x, i.y, i.psi), (i.u, i.v, i.r))}
         ctrl = controllers.get(v.name, v.controller.spec())
         agents[v.name] = creg.make_agent(
             v.name, ctrl, design[v.name], v.controller.settings, role=v.role,

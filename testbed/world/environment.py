@@ -128,6 +128,23 @@ class Environment:
         return any(v == name and t0 - 1e-9 <= t < t1 - 1e-9 for t0, t1, v in self.solver_faults)
 
 
+FIELD_INTEGRITY: dict[str, Any] = {
+    # The agents' integrity filter on the field plant (controllers.navigation.Navigator,
+    # README "Navigation integrity"): a second EKF whose stated covariance holds there, so
+    # that the local planner's uncertainty margin is honest. Its thruster lag is the
+    # thrusters' data sheet (testbed.plant.thrusters.ThrusterSettings defaults: T200-class
+    # spin-up 0.15 s, slew 100 N/s); the reverse-thrust loss and the deadband stay
+    # unmodelled. Its acceleration noise densities (m/s^2/sqrt(Hz), m/s^2/sqrt(Hz),
+    # rad/s^2/sqrt(Hz)) cover what is left (wind gusts, those thrust errors), set by the
+    # position NEES (2 when consistent) in the 10 s dropout of fault_gnss_dropout, seeds 0-6:
+    # 1.2 (0.1: 4.7); held-out seeds 7-12: 1.3; with GNSS 1.0 (conservative). The control
+    # filter (plant.sensors.ekf, the EKFSettings defaults: no lag, 0.03) gave 7.8-121 in the
+    # dropout and 54 with GNSS.
+    "accel_noise": [0.2, 0.2, 0.33],
+    "thrust_time_constant": 0.15,
+    "thrust_rate_limit": 100.0,
+}
+
 FIELD_PRESET: dict[str, Any] = {
     # The E tests' conditions (field experiments on the Marineterrein, ECC 2021): a moderate
     # breeze with Harris gusts, a weak flushing current, RTK-GNSS + compass + gyro through
@@ -135,7 +152,7 @@ FIELD_PRESET: dict[str, Any] = {
     "current": {"kind": "uniform", "speed": 0.05, "direction": 0.5},   # m/s, rad (toward)
     "wind": {"mean_speed": 4.0},                                      # m/s, SW, gusts on
     "thrusters": {},                                                   # ThrusterSettings defaults
-    "sensors": {"gnss": "rtk", "gyro": {"rate_hz": 10.0}},
+    "sensors": {"gnss": "rtk", "gyro": {"rate_hz": 10.0}, "integrity": FIELD_INTEGRITY},
 }
 
 
@@ -149,14 +166,21 @@ def resolve_plant_spec(spec) -> dict[str, Any]:
             eff.pop(key, None)
         elif val is not None:
             base = eff.get(key) if isinstance(eff.get(key), dict) else {}
-            eff[key] = {**base, **(val if isinstance(val, dict) else {})}
+            val = val if isinstance(val, dict) else {}
+            merged = {**base, **val}
+            if key == "sensors":   # sub-mappings (ekf, gyro, ...) merge too: a field given keeps the rest
+                for k, v in val.items():
+                    if isinstance(v, dict) and isinstance(base.get(k), dict):
+                        merged[k] = {**base[k], **v}
+            eff[key] = merged
     return eff
 
 
 def build_environment(sc, cmap, rng: np.random.Generator) -> tuple[Environment, Any, Any, dict]:
     """(environment, ThrusterSettings or None, quadratic damping flag, navigation) for a
-    scenario; navigation maps each vessel with sensors to its agent's EKF settings (a
-    plain mapping of ``controllers.navigation.EKFSettings`` fields)."""
+    scenario; navigation maps each vessel with sensors to {"settings": its agent's control
+    EKF settings, "integrity": its integrity EKF's settings or None} (plain mappings of
+    ``controllers.navigation.EKFSettings`` fields)."""
     from controllers.registry import make_navigation_settings
     from testbed.world.comm_faults import ChannelSettings, FaultyChannel, LinkSettings
     from testbed.plant.thrusters import ThrusterSettings
@@ -202,11 +226,12 @@ def build_environment(sc, cmap, rng: np.random.Generator) -> tuple[Environment, 
         gnss = s.pop("gnss", "rtk")
         dropouts = [tuple(w) for w in s.pop("gnss_dropouts", [])]
         ekf = s.pop("ekf", {})
+        integrity = s.pop("integrity", False)
         compass = s.pop("compass", {})
         gyro = s.pop("gyro", {})
         if s:
             raise ValueError(f"plant.sensors: unknown field(s) {sorted(s)}; allowed gnss, gnss_dropouts, "
-                             "compass, gyro, ekf")
+                             "compass, gyro, ekf, integrity")
         if isinstance(gnss, str):
             if gnss not in ("rtk", "standard"):
                 raise ValueError(f"plant.sensors.gnss = {gnss!r}: allowed rtk, standard or a mapping")
@@ -223,9 +248,19 @@ def build_environment(sc, cmap, rng: np.random.Generator) -> tuple[Environment, 
             make_navigation_settings(e_set)        # validated here, built by each agent
         except (TypeError, ValueError) as exc:
             raise ValueError(f"plant.sensors.ekf: {exc}") from None
+        i_set = None
+        if integrity is not False and integrity is not None:
+            if not isinstance(integrity, dict):
+                raise ValueError(f"plant.sensors.integrity = {integrity!r}: allowed a mapping of EKF "
+                                 "settings or false")
+            i_set = {**ekf_default, **integrity}
+            try:
+                make_navigation_settings(i_set)
+            except (TypeError, ValueError) as exc:
+                raise ValueError(f"plant.sensors.integrity: {exc}") from None
         for n, r in zip(names, r_sensors.spawn(len(names))):
             env.sensors[n] = SensorSuite.from_settings(r, gnss=g_set, compass=c_set, gyro=y_set)
-            nav[n] = dict(e_set)
+            nav[n] = {"settings": dict(e_set), "integrity": None if i_set is None else dict(i_set)}
     if "comm" in eff:
         c = dict(eff["comm"])
         outages = c.pop("sender_outages", {})
