@@ -109,6 +109,7 @@ def sdk_layout(topics: Mapping[str, str], bounds_ned: Sequence[float] | None = N
                    series(f"/{v}/error.heading_reference", "psi_d(k|k-1) [rad]", 1, dashed=True)]
         if topics.get(f"/{v}/estimate") == "testbed.Estimate":
             err.append(series(f"/{v}/estimate.position_sigma", "EKF position sigma [m]", 2, dashed=True))
+            err.append(series(f"/{v}/estimate.own_margin", "planner's own margin [m]", 3, dashed=True))
             heading.append(series(f"/{v}/estimate.psi", "EKF psi [rad]", 2, dashed=True))
         speeds = [series(f"/{v}/state.u", "u surge [m/s]", 0), series(f"/{v}/state.v", "v sway [m/s]", 1),
                   series(f"/{v}/state.r", "r yaw rate [rad/s]", 2)]
