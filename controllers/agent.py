@@ -114,10 +114,11 @@ class AgentSettings:
     hold a plan for)."""
 
     uncertainty_margin: float = 2.0
-    """k of the uncertainty margin (module docstring, "Uncertainty margin"): the local planner
-    keeps k standard deviations of the position error more, k s_own from every static point
-    and k sqrt(s_own^2 + s_j^2) from vessel j (s = sqrt(trace P_xy / 2), the per-axis std of
-    this vessel's estimate and of the one j shares), in [0, 10]; 0 = off. Without sensors
+    """k of the uncertainty margin (module docstring, "Uncertainty margin"), in [0, 10]; 0 =
+    off. The local planner keeps k s_own more from every static point and k sqrt(s_own^2 +
+    s_j^2) more from vessel j: s_own is this vessel's per-axis position std (with an
+    integrity filter, offset / k + its std, so that k s_own = offset + k std), s_j the one j
+    shares. 2 by default: with a consistent filter a 2-sigma band per axis. Without sensors
     (the nominal plant) s = 0 and nothing changes."""
 
     fault_accommodation: bool = True
