@@ -228,6 +228,14 @@ def test_field_preset_filter_settings_merge_with_a_scenarios_own():
                                                     "outputs.mcap=false"])
     sim.reset()
     assert all(a.navigation.integrity_ekf is None for a in sim.agents.values())
+    # true: the field preset's integrity filter on a plant whose sensors a scenario turned on
+    sim = Simulation.from_scenario("S3", overrides=["plant.sensors.gnss=rtk", "plant.sensors.integrity=true",
+                                                    "outputs.mcap=false"])
+    sim.reset()
+    ie = [a.navigation.integrity_ekf for a in sim.agents.values()]
+    assert all(e is not None and e.settings.thrust_time_constant == 0.15 for e in ie)
+    with pytest.raises(Exception, match="plant.sensors.integrity"):
+        Simulation.from_scenario("S3", overrides=["plant.fidelity=field", "plant.sensors.integrity=7"]).reset()
     sc, _ = load("S3", [])
     assert "sensors" not in resolve_plant_spec(sc.plant)          # nominal: no sensors at all
 

@@ -219,7 +219,7 @@ class PlantSpec(_Strict):
     bank: _Component = Field(None, description="BankSettings fields (bank suction near quays); false = off")
     thrusters: _Component = Field(None, description="ThrusterSettings fields (time_constant s, rate_limit N/s, deadband N, "
                                                     "reverse_gain, gain); false = ideal thrusters")
-    sensors: _Component = Field(None, description="{gnss: rtk|standard|{...}, gnss_dropouts: [[t0, t1] s], compass, gyro, ekf, integrity: {EKF settings}|false}; "
+    sensors: _Component = Field(None, description="{gnss: rtk|standard|{...}, gnss_dropouts: [[t0, t1] s], compass, gyro, ekf, integrity: {EKF settings}|true|false}; "
                                                   "agents get the EKF estimate, never the true state; false = off")
     comm: _Component = Field(None, description="LinkSettings fields (delay s, jitter s, loss_prob, p_gb, p_bg, loss_good, "
                                                "loss_bad, max_rate Hz) + sender_outages {vessel: [[t0, t1]]}; false = ideal")

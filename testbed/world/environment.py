@@ -249,10 +249,12 @@ def build_environment(sc, cmap, rng: np.random.Generator) -> tuple[Environment, 
         except (TypeError, ValueError) as exc:
             raise ValueError(f"plant.sensors.ekf: {exc}") from None
         i_set = None
+        if integrity is True:                   # the field preset's, on any plant with sensors
+            integrity = dict(FIELD_INTEGRITY)
         if integrity is not False and integrity is not None:
             if not isinstance(integrity, dict):
                 raise ValueError(f"plant.sensors.integrity = {integrity!r}: allowed a mapping of EKF "
-                                 "settings or false")
+                                 "settings, true (the field preset's) or false")
             i_set = {**ekf_default, **integrity}
             try:
                 make_navigation_settings(i_set)
