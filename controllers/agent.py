@@ -52,8 +52,9 @@ The MILP keeps k s_own more from every static point (their radii are raised by i
 agent's ``Estimate.own_margin``) and k sqrt(s_own^2 + s_j^2) more from vessel j, whose
 sqrt(2) s_j comes in j's messages (``Message.position_sigma``; the errors are independent).
 With RTK GNSS the margin is ~0.1 m (the offset between the filters); in a GNSS dropout it
-grows with the dead-reckoning error the integrity filter states. The braking exits keep their stated bound without it,
-as with the neighbour margin. Without sensors (the nominal plant) s = 0.
+grows with the dead-reckoning error the integrity filter states. The braking exits keep
+their stated bound without it, as with the neighbour margin. Without sensors (the nominal
+plant) s = 0.
 
 Outgoing message: pose = the observed pose; predicted positions = the controller's
 ``predicted_eta`` when it covers the reference horizon H, otherwise the reference the agent

@@ -477,11 +477,12 @@ class EKF:
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Advance the filter to time t and fuse ``measurements``.
 
-        ``u_applied`` (4,) N is the thrust commanded since the previous call (zero-order hold
-        over [self.t, t]; through the settings' thruster lag if it has one). Readings are taken in stamp order: those stamped in (self.t, t] are fused
-        on the way (predict to the stamp, update, go on), those stamped at or before self.t
-        by rollback and replay, any stamped after t at once (as if at the filter time).
-        Returns ``estimate()`` at t.
+        ``u_applied`` (4,) N is the thrust commanded since the previous call (zero-order
+        hold over [self.t, t]; through the settings' thruster lag if it has one). Readings
+        are taken in stamp order: those stamped in (self.t, t] are fused on the way (predict
+        to the stamp, update, go on), those stamped at or before self.t by rollback and
+        replay, any stamped after t at once (as if at the filter time). Returns
+        ``estimate()`` at t.
         """
         if t < self.t - _EPS_T:
             raise ValueError(f"EKF.step: t = {t!r} is before the filter time {self.t!r}")
