@@ -521,7 +521,7 @@ class Navigator:
     Integrity (``integrity``: EKFSettings, optional). The estimate handed to the controller
     comes from ``ekf`` (the control filter), whatever its tuning; a filter tuned for control
     need not state its error honestly (the design-model EKF on the field plant: NEES 54 with
-    GNSS, 8-120 in a dropout). A second EKF, ``integrity_ekf``, with settings whose stated
+    GNSS, 110-370 in a dropout). A second EKF, ``integrity_ekf``, with settings whose stated
     covariance holds on the plant (the field preset's: the thrusters' lag in the prediction,
     acceleration noise set by the NEES), is fed the same readings and thrust. Its estimate
     is the better one of where the vessel is, and ``uncertainty()`` gives how far the

@@ -272,9 +272,10 @@ def test_field_integrity_filter_is_consistent_in_a_gnss_dropout():
     """Dead reckoning on the field plant. The control filter (the design-model EKF the
     controllers get) is overconfident several times over; the integrity filter (the
     thrusters' lag in its prediction, acceleration noise set by the NEES) is consistent, mean
-    NEES below 4 (2 is the dimension; measured over seeds 0-12, 100 s runs: 0.6-2.4), and the
-    planner's own margin (offset between the two + k sigma) covers the control estimate's true
-    error at nearly every instant, where k sigma of the control filter alone would not."""
+    NEES below 4 (2 is the dimension; measured over seeds 0-12, 100 s runs: 0.5-4.3, mean
+    1.9), and the planner's own margin (offset between the two + k sigma) covers the control
+    estimate's true error at nearly every instant (seeds 0-12: 96 %, worst 88 %), where k
+    sigma of the control filter alone would not."""
     nees_c, nees_i, cover = _dropout_stats([])
     assert nees_i is not None and nees_i < 4.0, (nees_c, nees_i)
     assert nees_c > 2.5 * nees_i, (nees_c, nees_i)

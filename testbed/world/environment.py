@@ -138,7 +138,7 @@ FIELD_INTEGRITY: dict[str, Any] = {
     # rad/s^2/sqrt(Hz)) cover what is left (wind gusts, those thrust errors), set by the
     # position NEES (2 when consistent) in the 10 s dropout of fault_gnss_dropout, seeds 0-6:
     # 1.2 (0.1: 4.7); held-out seeds 7-12: 1.3; with GNSS 1.0 (conservative). The control
-    # filter (plant.sensors.ekf, the EKFSettings defaults: no lag, 0.03) gave 7.8-121 in the
+    # filter (plant.sensors.ekf, the EKFSettings defaults: no lag, 0.03) gave 110-370 in the
     # dropout and 54 with GNSS.
     "accel_noise": [0.2, 0.2, 0.33],
     "thrust_time_constant": 0.15,
