@@ -146,7 +146,7 @@ class AgentSettings:
 
 def _shared_sigma(m: Message) -> float:
     """A message's position_sigma, m (0 when missing, negative or not finite)."""
-    s = float(getattr(m, "position_sigma", 0.0) or 0.0)
+    s = float(m.position_sigma)
     return s if (math.isfinite(s) and s > 0) else 0.0
 
 

@@ -559,16 +559,16 @@ class Navigator:
         """(Observation at meas.t, (eta, nu, position sigma m)) after fusing every batch."""
         from controllers.protocol import Observation
 
-        ekf = self.ekf
-        for t_arrival, readings in meas.batches:
-            ekf.step(max(float(t_arrival), ekf.t), readings, self.u_cmd)
-        eta, nu, P = ekf.step(max(float(meas.t), ekf.t), [], self.u_cmd)
+        eta, nu, P = self._fuse(self.ekf, meas)
         sigma = float(np.sqrt(max(0.0, P[0, 0] + P[1, 1])))
-        ie = self.integrity_ekf
-        if ie is not None:
-            for t_arrival, readings in meas.batches:
-                ie.step(max(float(t_arrival), ie.t), readings, self.u_cmd)
-            eta_i, _, P_i = ie.step(max(float(meas.t), ie.t), [], self.u_cmd)
+        if self.integrity_ekf is not None:
+            eta_i, _, P_i = self._fuse(self.integrity_ekf, meas)
             self._uncertainty = (float(np.hypot(*(eta[:2] - eta_i[:2]))),
                                  float(np.sqrt(max(0.0, P_i[0, 0] + P_i[1, 1]))))
         return Observation(float(meas.t), eta, nu), sigma
+
+    def _fuse(self, ekf: EKF, meas) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Every batch of ``meas`` through one filter, then on to meas.t: its estimate."""
+        for t_arrival, readings in meas.batches:
+            ekf.step(max(float(t_arrival), ekf.t), readings, self.u_cmd)
+        return ekf.step(max(float(meas.t), ekf.t), [], self.u_cmd)

@@ -98,7 +98,7 @@ class McapObserver(Observer):
         log.log_plan(t, name, ref, pred, gref)
         est = getattr(out, "estimate", None)
         if est is not None:
-            log.log_estimate(t, name, est.eta, est.nu, est.position_sigma, getattr(est, "own_margin", 0.0))
+            log.log_estimate(t, name, est.eta, est.nu, est.position_sigma, est.own_margin)
         # the KPIs' terms (testbed/sim/kpis.py) at this instant, from the true pose
         x, y, psi = sim.vessel_state(name)[0].tolist()
         prev = self._ref_next.get(name)

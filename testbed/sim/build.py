@@ -28,8 +28,9 @@ def build_agents(sc: Scenario, design: dict[str, FossenParams], cmap, navigation
 
     ``navigation``: vessel -> {"settings": EKF settings mapping, "integrity": the integrity
     EKF's or None} for the vessels whose agent estimates its own state from measurements
-    (sensors on); the filters start from the scenario's initial state. ``controllers``: vessel -> a ready Controller object that replaces the scenario's
-    (FormationEnv's learner)."""
+    (sensors on); the filters start from the scenario's initial state. ``controllers``:
+    vessel -> a ready Controller object that replaces the scenario's (FormationEnv's
+    learner)."""
     static = cmap.point_masses(sc.guidance.point_spacing)
     lp_settings = {"d_safe_vessel": sc.guidance.d_safe, "d_safe_obstacle": sc.guidance.d_safe,
                    **sc.guidance.local_planner}

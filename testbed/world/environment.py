@@ -167,12 +167,9 @@ def resolve_plant_spec(spec) -> dict[str, Any]:
         elif val is not None:
             base = eff.get(key) if isinstance(eff.get(key), dict) else {}
             val = val if isinstance(val, dict) else {}
-            merged = {**base, **val}
-            if key == "sensors":   # sub-mappings (ekf, gyro, ...) merge too: a field given keeps the rest
-                for k, v in val.items():
-                    if isinstance(v, dict) and isinstance(base.get(k), dict):
-                        merged[k] = {**base[k], **v}
-            eff[key] = merged
+            # sub-mappings (sensors.ekf, sensors.gyro, ...) merge too: a field given keeps the rest
+            eff[key] = {**base, **{k: ({**base[k], **v} if isinstance(v, dict) and isinstance(base.get(k), dict)
+                                       else v) for k, v in val.items()}}
     return eff
 
 
@@ -243,23 +240,23 @@ def build_environment(sc, cmap, rng: np.random.Generator) -> tuple[Environment, 
         env.gnss_dropouts = dropouts
         c_set = _make(CompassSettings, compass, "plant.sensors.compass")
         y_set = _make(GyroSettings, gyro, "plant.sensors.gyro")
-        e_set = {**ekf_default, **ekf}
-        try:
-            make_navigation_settings(e_set)        # validated here, built by each agent
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"plant.sensors.ekf: {exc}") from None
-        i_set = None
-        if integrity is True:                   # the field preset's, on any plant with sensors
-            integrity = dict(FIELD_INTEGRITY)
-        if integrity is not False and integrity is not None:
-            if not isinstance(integrity, dict):
-                raise ValueError(f"plant.sensors.integrity = {integrity!r}: allowed a mapping of EKF "
-                                 "settings, true (the field preset's) or false")
-            i_set = {**ekf_default, **integrity}
+
+        def filter_settings(field: str, given: dict) -> dict:
+            """The EKF settings of plant.sensors.<field>, validated here, built by each agent."""
+            out = {**ekf_default, **given}
             try:
-                make_navigation_settings(i_set)
+                make_navigation_settings(out)
             except (TypeError, ValueError) as exc:
-                raise ValueError(f"plant.sensors.integrity: {exc}") from None
+                raise ValueError(f"plant.sensors.{field}: {exc}") from None
+            return out
+
+        e_set = filter_settings("ekf", ekf)
+        if integrity is True:                   # the field preset's, on any plant with sensors
+            integrity = FIELD_INTEGRITY
+        if integrity is not False and integrity is not None and not isinstance(integrity, dict):
+            raise ValueError(f"plant.sensors.integrity = {integrity!r}: allowed a mapping of EKF "
+                             "settings, true (the field preset's) or false")
+        i_set = filter_settings("integrity", integrity) if isinstance(integrity, dict) else None
         for n, r in zip(names, r_sensors.spawn(len(names))):
             env.sensors[n] = SensorSuite.from_settings(r, gnss=g_set, compass=c_set, gyro=y_set)
             nav[n] = {"settings": dict(e_set), "integrity": None if i_set is None else dict(i_set)}
