@@ -14,9 +14,11 @@ State (NED, SI): x = [x, y, psi, u, v, r] (6), optionally augmented, in this ord
 Process model: x_dot = f(x, tau = B u_thr, d) (eq. 22) plus continuous white noise on the
 accelerations [u_dot, v_dot, r_dot] (unmodelled forces: waves, wind gusts, thrust error)
 and a small white noise on the kinematics [x_dot, y_dot, psi_dot] (model error of eq. 2).
-The mean is propagated with ``controllers.fossen.rk4_step`` (thrust held over the step);
+The mean is propagated by RK4 (``controllers.fossen.rk4_step``'s arithmetic; thrust held);
 the covariance with the Jacobian F of f at the start of the step: Phi = expm(F dt) by its
 third-order series, Qd = int Phi Qc Phi' by the trapezoid rule (dt <= max_predict_dt).
+The arithmetic of a prediction sub-step and of an update is compiled
+(``controllers.navigation_kernels``); this module keeps the bookkeeping.
 
 Measurements (``Measurement``): ``gnss`` position [x, y] (m), ``heading`` psi (rad; the
 innovation is wrapped to (-pi, pi]), ``gyro`` yaw rate r (rad/s). Each has a stamp = its
@@ -40,7 +42,8 @@ import math
 from typing import Iterable, Literal, Sequence
 
 import numpy as np
-from controllers.fossen import FossenParams, rk4_step, wrap_angle
+from controllers import navigation_kernels as _kernels
+from controllers.fossen import FossenParams, wrap_angle
 from controllers.protocol import Measurement, MeasurementKind  # noqa: F401  (re-exported)
 
 _EPS_T = 1e-9  # s, tolerance when comparing time stamps
@@ -179,10 +182,13 @@ class EKF:
             qc[self.i_bg] = s.gyro_bias_rw ** 2
         if self.i_bp is not None:
             qc[self.i_bp] = s.gnss_bias_rw ** 2
-        self._Qc = np.diag(qc)
         self._qc = qc
-        self._I = np.eye(n)
-        self._Minv = 1.0 / np.array([params.m11, params.m22, params.m33])
+        # the compiled kernels' arguments (controllers.navigation_kernels)
+        self._prm = np.array([params.m11, params.m22, params.m33, params.Xu, params.Yv, params.Nr])
+        self._Bm = np.array(params.B)   # a writable copy: one numba signature
+        self._k_d = -1 if self.i_d is None else self.i_d.start
+        self._k_bp = -1 if self.i_bp is None else self.i_bp.start
+        _kernels.warm_up()
         self.stats = {"gnss": 0, "heading": 0, "gyro": 0, "rejected": 0, "too_old": 0, "replayed": 0}
         self.last_innovation: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         """Per kind: (innovation, its covariance S) of the latest fused reading."""
@@ -229,39 +235,12 @@ class EKF:
         return None if self.i_d is None else self.x[self.i_d].copy()
 
     # --- model ----------------------------------------------------------------------------
-    def _jacobian(self, x: np.ndarray) -> np.ndarray:
-        p = self.params
-        psi, u, v, r = x[2], x[3], x[4], x[5]
-        c, s = math.cos(psi), math.sin(psi)
-        F = np.zeros((self.n, self.n))
-        F[0, 2], F[0, 3], F[0, 4] = -s * u - c * v, c, -s
-        F[1, 2], F[1, 3], F[1, 4] = c * u - s * v, s, c
-        F[2, 5] = 1.0
-        F[3, 3:6] = [-p.Xu / p.m11, p.m22 * r / p.m11, p.m22 * v / p.m11]
-        F[4, 3:6] = [-p.m11 * r / p.m22, -p.Yv / p.m22, -p.m11 * u / p.m22]
-        F[5, 3:6] = [-(p.m22 - p.m11) * v / p.m33, -(p.m22 - p.m11) * u / p.m33, -p.Nr / p.m33]
-        if self.i_d is not None:
-            F[3:6, self.i_d] = np.diag(self._Minv)
-        if self.i_bp is not None and math.isfinite(self.settings.gnss_bias_tau):
-            F[self.i_bp, self.i_bp] = -np.eye(2) / self.settings.gnss_bias_tau
-        return F
-
     def _predict_once(self, u_thr: np.ndarray, dt: float) -> None:
-        x = self.x
-        d = x[self.i_d] if self.i_d is not None else None
-        Fh = self._jacobian(x) * dt
-        # Phi = expm(F dt) to third order (||F dt|| <= 0.15 at 3 m/s and dt = 0.05 s:
-        # truncation error < 3e-5); Qd = int_0^dt Phi(s) Qc Phi(s)' ds by the trapezoid rule, O(dt^3).
-        Fh2 = Fh @ Fh
-        Phi = self._I + Fh + 0.5 * Fh2 + Fh2 @ Fh / 6.0
-        Qd = 0.5 * dt * (self._Qc + (Phi * self._qc) @ Phi.T)   # Qc diagonal: Phi Qc = Phi * qc
-        xn = x.copy()
-        xn[:6] = rk4_step(x[:6], u_thr, self.params, dt, d=d)
-        xn[2] = wrap_angle(xn[2])
-        if self.i_bp is not None and math.isfinite(self.settings.gnss_bias_tau):
-            xn[self.i_bp] *= math.exp(-dt / self.settings.gnss_bias_tau)
-        P = Phi @ self.P @ Phi.T + Qd
-        self.x, self.P = xn, 0.5 * (P + P.T)
+        """One sub-step (dt <= max_predict_dt) by the compiled kernel: RK4 mean, Phi = expm(F
+        dt) to third order (||F dt|| <= 0.15 at 3 m/s and dt = 0.05 s: truncation error <
+        3e-5), Qd = int_0^dt Phi(s) Qc Phi(s)' ds by the trapezoid rule, O(dt^3)."""
+        self.x, self.P = _kernels.predict_once(self.x, self.P, u_thr, dt, self._prm, self._Bm, self._qc,
+                                               self._k_d, self._k_bp, self.settings.gnss_bias_tau)
         self.t += dt
 
     def _predict(self, u_thr: np.ndarray, dt: float, record: bool = True) -> None:
@@ -338,69 +317,21 @@ class EKF:
             y = np.array([m.value[0] - pred])
             R = np.array([[s.gyro_sigma ** 2]])
         if m.R is not None:
-            R = np.atleast_2d(np.asarray(m.R, dtype=float))
-        return H, y, R
+            R = np.ascontiguousarray(np.atleast_2d(np.asarray(m.R, dtype=float)))
+        if R.shape != (y.size, y.size):
+            raise ValueError(f"Measurement {m.kind!r}: R has shape {R.shape}, expected ({y.size}, {y.size})")
+        return H, np.asarray(y, dtype=float), R
 
     def _update_now(self, m: Measurement) -> bool:
-        if m.kind != "gnss":
-            return self._update_scalar(m)
-        return self._update_general(m)
-
-    def _update_general(self, m: Measurement) -> bool:
-        """The measurement update with H, y, R of ``_H_and_residual`` (any kind)."""
+        """The measurement update with H, y, R of ``_H_and_residual`` (compiled kernel,
+        Joseph form); False if gated out."""
         H, y, R = self._H_and_residual(m)
-        PHt = self.P @ H.T
-        S = H @ PHt + R
-        nis = float(y @ np.linalg.solve(S, y))
+        x, P, S, nis, ok = _kernels.update(self.x, self.P, H, y, R, self.settings.gate_chi2)
         self.last_innovation[m.kind] = (y, S)
-        if nis > self.settings.gate_chi2:
+        if not ok:
             self.stats["rejected"] += 1
             return False
-        K = np.linalg.solve(S, PHt.T).T
-        self.x = self.x + K @ y
-        self.x[2] = wrap_angle(self.x[2])
-        IKH = np.eye(self.n) - K @ H
-        self.P = IKH @ self.P @ IKH.T + K @ R @ K.T  # Joseph form: stays symmetric PSD
-        self.stats[m.kind] += 1
-        return True
-
-    def _update_scalar(self, m: Measurement) -> bool:
-        """``_update_now`` for a scalar reading (heading: psi; gyro: r, plus its bias when
-        estimated), H = e_i (+ e_j): the same operations on the nonzero entries only, in a
-        fraction of the time. Bit-identical to ``_update_general``: the products with H's
-        zeros and ones are exact, and K = P H' (1 / S) as LAPACK's solve forms it
-        (tests/test_sensors_nav.py)."""
-        s = self.settings
-        if m.kind == "heading":
-            i = 2
-            y0 = wrap_angle(float(m.value[0]) - float(self.x[2]))
-            R00 = s.heading_sigma ** 2
-        else:
-            i = 5
-            pred = self.x[5]
-            if self.i_bg is not None:
-                pred = pred + self.x[self.i_bg]
-            y0 = float(m.value[0]) - float(pred)
-            R00 = s.gyro_sigma ** 2
-        if m.R is not None:
-            R00 = float(np.atleast_2d(np.asarray(m.R, dtype=float))[0, 0])
-        P = self.P
-        j = self.i_bg if (m.kind == "gyro" and self.i_bg is not None) else None
-        PHt = P[:, i] if j is None else P[:, i] + P[:, j]   # P H'
-        S00 = PHt[i] + R00 if j is None else PHt[i] + PHt[j] + R00
-        nis = y0 * (y0 / S00)
-        self.last_innovation[m.kind] = (np.array([y0]), np.array([[S00]]))
-        if nis > s.gate_chi2:
-            self.stats["rejected"] += 1
-            return False
-        K = PHt * (1.0 / S00)
-        self.x = self.x + K * y0
-        self.x[2] = wrap_angle(self.x[2])
-        IKH = self._I.copy()
-        IKH[:, i] -= K                                 # I - K H
-        if j is not None:
-            IKH[:, j] -= K
-        self.P = IKH @ P @ IKH.T + np.outer(K * R00, K)  # Joseph form
+        self.x, self.P = x, P
         self.stats[m.kind] += 1
         return True
 

@@ -264,35 +264,97 @@ def test_disturbance_state_estimates_a_constant_force(params):
     np.testing.assert_allclose(ekf.disturbance()[:2], d_true[:2], atol=0.3)
 
 
+def _reference_predict(x, P, u, h, p, s):
+    """One prediction sub-step written out with numpy (the module docstring's equations):
+    the reference for the compiled kernel."""
+    from controllers.fossen import rk4_step, wrap_angle
+
+    n = x.size
+    F = np.zeros((n, n))
+    psi, uu, v, r = x[2], x[3], x[4], x[5]
+    c, sn = math.cos(psi), math.sin(psi)
+    F[0, 2:5] = [-sn * uu - c * v, c, -sn]
+    F[1, 2:5] = [c * uu - sn * v, sn, c]
+    F[2, 5] = 1.0
+    F[3, 3:6] = [-p.Xu / p.m11, p.m22 * r / p.m11, p.m22 * v / p.m11]
+    F[4, 3:6] = [-p.m11 * r / p.m22, -p.Yv / p.m22, -p.m11 * uu / p.m22]
+    F[5, 3:6] = [-(p.m22 - p.m11) * v / p.m33, -(p.m22 - p.m11) * uu / p.m33, -p.Nr / p.m33]
+    k, d = 6, None
+    if s.estimate_disturbance:
+        F[3:6, 6:9] = np.diag(1.0 / np.array([p.m11, p.m22, p.m33]))
+        d, k = x[6:9], 9
+    k += s.estimate_gyro_bias
+    qc = np.concatenate([np.square(s.kinematic_noise), np.square(s.accel_noise),
+                         np.square(s.disturbance_rw) if s.estimate_disturbance else [],
+                         [s.gyro_bias_rw ** 2] if s.estimate_gyro_bias else [],
+                         [s.gnss_bias_rw ** 2] * 2 if s.estimate_gnss_bias else []])
+    if s.estimate_gnss_bias:
+        F[k:k + 2, k:k + 2] = -np.eye(2) / s.gnss_bias_tau
+    Fh = F * h
+    Phi = np.eye(n) + Fh + Fh @ Fh / 2 + Fh @ Fh @ Fh / 6
+    P1 = Phi @ P @ Phi.T + 0.5 * h * (np.diag(qc) + Phi @ np.diag(qc) @ Phi.T)
+    x1 = x.copy()
+    x1[:6] = rk4_step(x[:6], u, p, h, d=d)
+    x1[2] = wrap_angle(x1[2])
+    if s.estimate_gnss_bias:
+        x1[k:k + 2] *= math.exp(-h / s.gnss_bias_tau)
+    return x1, 0.5 * (P1 + P1.T)
+
+
 @pytest.mark.parametrize("opts", [{"estimate_gyro_bias": False}, {}, {"estimate_disturbance": True}])
-def test_scalar_update_matches_the_general_form(opts):
-    """The scalar-reading fast path (heading, gyro with or without its bias state) gives the
-    update of the general H form bit for bit, gated readings included."""
-    from controllers.fossen import FossenParams
+def test_compiled_kernels_match_the_equations(opts):
+    """The compiled prediction and update (controllers.navigation_kernels) against the
+    equations written out with numpy: to 1e-12 relative over 300 random states,
+    covariances, thrusts and readings (GNSS, heading, gyro, given and default R), the gate
+    rejecting the far-off readings and leaving x and P as they were."""
+    from controllers.fossen import FossenParams, wrap_angle
     from controllers.navigation import EKF, EKFSettings
     from controllers.protocol import Measurement
 
     params = FossenParams.from_yaml(ROOT / "models" / "roboat" / "params.yaml")
+    settings = EKFSettings(gate_chi2=9.0, **opts)
     rng = np.random.default_rng(11)
-    a, b = EKF(params, EKFSettings(gate_chi2=9.0, **opts)), EKF(params, EKFSettings(gate_chi2=9.0, **opts))
+    f = EKF(params, settings)
     n_gated = 0
     for k in range(300):
-        x0 = rng.normal(0, 1, a.n)
-        A = rng.normal(0, 0.05, (a.n, a.n))
-        P0 = A @ A.T + 0.01 * np.eye(a.n)
-        for f in (a, b):
-            f.reset(x0, P0, 0.0)
-        kind = ("heading", "gyro")[k % 2]
-        val = rng.normal(0, 0.05, 1) + (0.0 if k % 7 else 3.0)   # every 7th far off: gated
-        R = None if k % 3 else np.array([[rng.uniform(1e-4, 1e-2)]])
+        x0 = rng.normal(0, 1, f.n)
+        x0[2] = wrap_angle(x0[2] * 3)
+        A = rng.normal(0, 0.05, (f.n, f.n))
+        P0 = A @ A.T + 0.01 * np.eye(f.n)
+        u = rng.uniform(-20, 20, 4)
+        h = rng.uniform(1e-3, 0.05)
+        f.reset(x0, P0, 0.0)
+        f._predict_once(u, h)
+        x_ref, P_ref = _reference_predict(x0, P0, u, h, params, settings)
+        np.testing.assert_allclose(f.x, x_ref, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(f.P, P_ref, rtol=1e-12, atol=1e-14)
+
+        f.reset(x0, P0, 0.0)
+        kind = ("heading", "gyro", "gnss")[k % 3]
+        m_dim = 2 if kind == "gnss" else 1
+        val = rng.normal(0, 0.05, m_dim) + x0[[0, 1] if kind == "gnss" else [2 if kind == "heading" else 5]]
+        if k % 7 == 0:
+            val = val + 3.0   # far off: gated
+        R = None if k % 2 else np.diag(rng.uniform(1e-4, 1e-2, m_dim))
         m = Measurement(kind, 0.0, val, R)
-        ok_a, ok_b = a._update_scalar(m), b._update_general(m)
-        assert ok_a == ok_b
-        n_gated += not ok_a
-        np.testing.assert_array_equal(a.x, b.x)
-        np.testing.assert_array_equal(a.P, b.P)
-        for i in range(2):
-            np.testing.assert_array_equal(a.last_innovation[kind][i], b.last_innovation[kind][i])
+        H, y, Rm = f._H_and_residual(m)
+        S = H @ P0 @ H.T + Rm
+        nis = float(y @ np.linalg.solve(S, y))
+        ok = f._update_now(m)
+        assert ok == (nis <= 9.0)
+        np.testing.assert_allclose(f.last_innovation[kind][1], S, rtol=1e-12)
+        if not ok:
+            n_gated += 1
+            np.testing.assert_array_equal(f.x, x0)
+            np.testing.assert_array_equal(f.P, P0)
+            continue
+        K = np.linalg.solve(S, (P0 @ H.T).T).T
+        x_ref = x0 + K @ y
+        x_ref[2] = wrap_angle(x_ref[2])
+        IKH = np.eye(f.n) - K @ H
+        P_ref = IKH @ P0 @ IKH.T + K @ Rm @ K.T
+        np.testing.assert_allclose(f.x, x_ref, rtol=1e-11, atol=1e-12)
+        np.testing.assert_allclose(f.P, 0.5 * (P_ref + P_ref.T), rtol=1e-10, atol=1e-14)
     assert 0 < n_gated < 300
 
 
