@@ -153,3 +153,24 @@ def test_settings_validation(cls, kwargs, field):
 def test_settings_accept_plain_yaml_values():
     s = FollowerSettings(headway=5, offset=-2, headway_rate=0.1)
     assert isinstance(s.headway, float) and s.offset == -2.0
+
+
+def test_unwrap_is_numpys_bit_for_bit():
+    """``controllers.guidance._util.unwrap`` (the guidance's fast unwrap of short sequences)
+    gives ``np.unwrap``'s result exactly: random walks of every scale, jumps of exactly
+    +-pi and multiples of it (numpy's boundary rule), lengths 0-40 and a long one."""
+    import math
+
+    from controllers.guidance._util import unwrap
+
+    rng = np.random.default_rng(3)
+    for k in range(3000):
+        n = int(rng.integers(0, 41))
+        a = rng.normal(0, rng.choice([0.5, 3.0, 10.0]), n).cumsum() * rng.choice([1.0, 1e-3, 100.0])
+        if n and k % 4 == 0:
+            a[rng.integers(0, n)] += math.pi * rng.choice([1, -1, 2, 3])
+        if n > 1 and k % 7 == 0:
+            a[1] = a[0] + math.pi * rng.choice([1, -1])        # a step of exactly +-pi
+        np.testing.assert_array_equal(unwrap(a), np.unwrap(a))
+    a = rng.normal(0, 3, 1000)
+    np.testing.assert_array_equal(unwrap(a), np.unwrap(a))

@@ -59,14 +59,35 @@ def check_bool(obj: Any, name: str) -> bool:
     return bool(val)
 
 
+def unwrap(angles) -> np.ndarray:
+    """``np.unwrap`` of a 1-D sequence (period 2 pi), bit for bit: the same operations on
+    Python floats (numpy's mod is Python's %), without numpy's per-call overhead on the
+    short sequences of the guidance (a plan of 11-21 headings: ~10x faster)."""
+    a = np.asarray(angles, dtype=float)
+    if a.ndim != 1 or a.size > 256:
+        return np.unwrap(a)
+    v = a.tolist()
+    out = v[:]
+    pi, period = math.pi, 2 * math.pi
+    acc = 0.0
+    for k in range(1, len(v)):
+        dd = v[k] - v[k - 1]
+        ddmod = (dd + pi) % period - pi
+        if ddmod == -pi and dd > 0:
+            ddmod = pi
+        acc += 0.0 if abs(dd) < pi else ddmod - dd
+        out[k] = v[k] + acc
+    return np.array(out)
+
+
 def interp_angle(t: np.ndarray, ts: np.ndarray, angles: np.ndarray) -> np.ndarray:
     """Linear interpolation of angles (continuous through +-pi), clamped at both ends."""
-    return np.interp(t, ts, np.unwrap(np.asarray(angles, dtype=float)))
+    return np.interp(t, ts, unwrap(angles))
 
 
 def unwrap_near(angles: np.ndarray, ref: float) -> np.ndarray:
     """Unwrap a sequence and shift it by a multiple of 2 pi so angles[0] is within pi of ref."""
-    a = np.unwrap(np.asarray(angles, dtype=float))
+    a = unwrap(angles)
     if a.size:
         a = a - 2 * np.pi * np.round((a[0] - ref) / (2 * np.pi))
     return a

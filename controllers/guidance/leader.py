@@ -49,7 +49,7 @@ import math
 
 import numpy as np
 
-from controllers.guidance._util import check_choice, coerce_float
+from controllers.guidance._util import check_choice, coerce_float, unwrap
 from controllers.protocol import resample_prediction
 
 
@@ -312,7 +312,7 @@ class LeaderPlanner:
         self._t_last = float(t)
         self.arc_position = float(s[0])
         pos = self.route.point_at(s)
-        psi = np.unwrap(self.route.tangent_heading(s, st.heading_half_width))
+        psi = unwrap(self.route.tangent_heading(s, st.heading_half_width))
         psi = psi - 2 * np.pi * np.round(psi[0] / (2 * np.pi))
         return np.column_stack([pos, psi])
 

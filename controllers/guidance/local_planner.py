@@ -1071,6 +1071,15 @@ class LocalPlanner:
         t_start = getattr(self, "_t_plan", None) or time.perf_counter()
         N = len(ref) - 1
         R, blo, bhi = self._boxes(p0, ref, ts, mode)
+        # the global reference itself (from the measured position): if it meets every
+        # constraint, its cost is 0, the minimum of (8), so it is the optimum: no solve. Tested
+        # first against the full separation distances, before the pairs are built: a pass
+        # there passes the pairs' own test below (their distances are the same or lowered
+        # for recovery), so the plan is the same, found in a fraction of the time.
+        exact = np.vstack([p0, ref[1:]])
+        if self._clear_of_all(exact, blo, bhi, ts, others, static_points, R[N]):
+            self.last_timing["rounds"] = 0
+            return exact, Diagnostics(status="optimal (reference feasible)"), 0, 0
         ii, qq, dd, ves = self._pairs(p0, R, blo, bhi, others, static_points, ts, mode)
         S = self._directions(p0, qq, ves)
         # per pair and direction: range of n . (p - q) over the reach of p_i
@@ -1104,9 +1113,7 @@ class LocalPlanner:
                 return False
             return not n_pairs or bool(np.all(np.linalg.norm(c[ii] - qq, axis=1) >= dd - 1e-7))
 
-        # the global reference itself (from the measured position): if it meets every
-        # constraint, its cost is 0, the minimum of (8), so it is the optimum: no solve
-        exact = np.vstack([p0, ref[1:]])
+        # the reference against the pairs (their recovery distances; see above)
         if meets_all(exact):
             self.last_timing["rounds"] = 0
             return exact, Diagnostics(status="optimal (reference feasible)"), 0, n_pairs
@@ -1191,6 +1198,40 @@ class LocalPlanner:
             wallclock_hits += 1
             status_s = "wallclock limit reached (best incumbent)"
         return pos, Diagnostics(status=status_s, iterations=iters_total), nb, n_pairs
+
+    def _clear_of_all(self, c, blo, bhi, ts, others, static_points, reach) -> bool:
+        """Whether the plan c (N+1, 2) meets the speed polygon, the corridor boxes, v_min and
+        the full separation (d_safe + margin + radius from every static point, d_safe + margin
+        + extra from every other vessel's prediction at each step): ``meets_all`` of ``_solve``
+        with the distances before any recovery lowering and no pair pruned."""
+        st = self.settings
+        steps = np.diff(c, axis=0)
+        vcap = st.v_max * ts * math.cos(math.pi / st.speed_sides)
+        if np.max(steps @ _dirs(st.speed_sides).T) > vcap + 1e-7 or np.any(c < blo - 1e-7) or np.any(c > bhi + 1e-7):
+            return False
+        if st.v_min > 0 and np.min(np.hypot(steps[:, 0], steps[:, 1])) < st.v_min * ts - 1e-7:
+            return False
+        N = len(c) - 1
+        if static_points is not None and len(static_points):
+            P, rad = _split_points(static_points)
+            need = st.d_safe_obstacle + st.margin + rad
+            dx, dy = P[:, 0] - c[0, 0], P[:, 1] - c[0, 1]
+            near = np.hypot(dx, dy) < reach + need + 1e-6   # the others cannot come within need
+            if near.any():
+                Pn, nn = P[near], need[near]
+                d = np.hypot(c[1:, None, 0] - Pn[None, :, 0], c[1:, None, 1] - Pn[None, :, 1])
+                if not np.all(d >= nn[None, :] - 1e-7):
+                    return False
+        step = np.arange(1, N + 1)
+        for j, o in enumerate(others):
+            o = np.asarray(o, dtype=float).reshape(-1, 2)
+            if len(o) == 0:
+                continue
+            q = o[np.minimum(step, len(o) - 1)]
+            d = np.hypot(c[1:, 0] - q[:, 0], c[1:, 1] - q[:, 1])
+            if not np.all(d >= st.d_safe_vessel + st.margin + self._extra_of(j) - 1e-7):
+                return False
+        return True
 
     def _candidates(self, p0, ref, ts):
         """Warm-start candidates: shifted previous plan and the speed-clipped global reference."""

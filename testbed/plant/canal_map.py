@@ -23,8 +23,10 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 from pathlib import Path
 
+import numba
 import numpy as np
 import yaml
 
@@ -141,38 +143,26 @@ class CanalMap:
                 tuple(cat(e, (0,)) for e in (ex1, ey1, ex2, ey2)), cat(eid, (0,)).astype(int), npoly,
                 np.array(centres, dtype=float).reshape(-1, 2), np.array(radii, dtype=float))
 
-    def clearances(self, points) -> np.ndarray:
-        """:meth:`clearance` of many NED points (N, 2) at once: (N,), m. One numpy pass over
-        every wall and polygon segment and every circle of the map (:attr:`_field`), with
-        the same arithmetic per segment as :meth:`clearance`, so the same figures
-        (tests/test_clearance.py compares them on random points and on a run's KPIs)."""
-        P = np.asarray(points, dtype=float).reshape(-1, 2)
+    @functools.cached_property
+    def _kernel_args(self) -> tuple:
+        """:attr:`_field` as the flat arrays of :func:`_clearances_kernel`."""
         a, b, groups, offsets, (x1, y1, x2, y2), eid, npoly, centres, radii = self._field
-        best = np.full(len(P), np.inf)
-        if len(a):
-            per_group = np.minimum.reduceat(_dist_to_each(P, a, b), groups, axis=1)   # (N, G)
-            if npoly:
-                # crossing number of every point with every polygon edge (point_in_polygon's test)
-                px, py = P[:, 0:1], P[:, 1:2]
-                cross = (y1 > py) != (y2 > py)
-                dy = np.where(cross, y2 - y1, 1.0)
-                xc = x1 + (py - y1) * (x2 - x1) / dy
-                hits = cross & (px < xc)
-                inside = np.zeros((len(P), npoly), dtype=int)
-                np.add.at(inside, (slice(None), eid), hits)   # per point and polygon
-                inside = (inside % 2).astype(bool)
-            j = 0
-            for g, off in enumerate(offsets):
-                d = per_group[:, g]
-                if off is None:
-                    d = np.where(inside[:, j], -d, d)
-                    j += 1
-                else:
-                    d = d - off
-                best = np.minimum(best, d)
-        if len(radii):
-            best = np.minimum(best, (np.linalg.norm(P[:, None, :] - centres[None], axis=2) - radii).min(axis=1))
-        return best
+        gstart = np.append(np.asarray(groups, dtype=np.int64), len(a))
+        goff = np.array([np.nan if o is None else o for o in offsets], dtype=float)
+        gpoly = np.cumsum([o is None for o in offsets], dtype=np.int64) - 1
+        gpoly = np.where(np.isnan(goff), gpoly, -1).astype(np.int64)
+        f = lambda v: np.ascontiguousarray(v, dtype=float)  # noqa: E731
+        return (f(a.reshape(-1, 2)), f(b.reshape(-1, 2)), gstart, goff, gpoly, f(x1), f(y1), f(x2), f(y2),
+                np.ascontiguousarray(eid, dtype=np.int64), int(npoly), f(centres.reshape(-1, 2)), f(radii))
+
+    def clearances(self, points) -> np.ndarray:
+        """:meth:`clearance` of many NED points (N, 2) at once: (N,), m. One compiled pass
+        (:func:`_clearances_kernel`) over every wall and polygon segment and every circle of
+        the map (:attr:`_field`), with the same arithmetic per segment as :meth:`clearance`,
+        so the same figures (tests/test_clearance.py compares them on random points and on a
+        run's KPIs)."""
+        P = np.ascontiguousarray(np.asarray(points, dtype=float).reshape(-1, 2))
+        return _clearances_kernel(P, *self._kernel_args)
 
     def clearance(self, p) -> float:
         """Smallest distance from NED point p to any wall segment or obstacle boundary, m.
@@ -210,15 +200,51 @@ def _dist_polyline(p: np.ndarray, pts: np.ndarray) -> float:
     return float(np.min(np.linalg.norm(p - proj, axis=1)))
 
 
-def _dist_to_each(P: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Distance from each point of P (N, 2) to each segment a-b (K, 2): (N, K); the
-    arithmetic of :func:`_dist_polyline` per segment."""
-    ab = b - a
-    L2 = np.maximum((ab ** 2).sum(axis=1), 1e-18)
-    d = P[:, None, :] - a[None, :, :]
-    t = np.clip((d * ab[None]).sum(axis=2) / L2[None], 0.0, 1.0)
-    proj = a[None] + t[:, :, None] * ab[None]
-    return np.linalg.norm(P[:, None, :] - proj, axis=2)
+@numba.njit(cache=True)
+def _clearances_kernel(P, a, b, gstart, goff, gpoly, x1, y1, x2, y2, eid, npoly, centres, radii):
+    """Signed clearance of each point of P (N, 2) (:meth:`CanalMap.clearances`): per group of
+    segments gstart[g]:gstart[g+1] of a-b the least distance (:func:`_dist_polyline`'s
+    arithmetic per segment), minus goff[g] (walls: half their thickness), or for a polygon
+    (goff NaN, polygon gpoly[g]) negated inside it (the crossing number of
+    :func:`point_in_polygon` over its edges x1, y1 -> x2, y2 of polygon eid); circles: the
+    distance to the centre minus the radius. (N,), m."""
+    n = P.shape[0]
+    out = np.empty(n)
+    inside = np.zeros(max(npoly, 1), dtype=np.int64)
+    for i in range(n):
+        px, py = P[i, 0], P[i, 1]
+        inside[:] = 0
+        for e in range(x1.shape[0]):
+            if (y1[e] > py) != (y2[e] > py):
+                xc = x1[e] + (py - y1[e]) * (x2[e] - x1[e]) / (y2[e] - y1[e])
+                if px < xc:
+                    inside[eid[e]] ^= 1
+        best = np.inf
+        for g in range(goff.shape[0]):
+            dmin = np.inf
+            for k in range(gstart[g], gstart[g + 1]):
+                abx, aby = b[k, 0] - a[k, 0], b[k, 1] - a[k, 1]
+                L2 = max(abx * abx + aby * aby, 1e-18)
+                t = ((px - a[k, 0]) * abx + (py - a[k, 1]) * aby) / L2
+                t = min(max(t, 0.0), 1.0)
+                dx, dy = px - (a[k, 0] + t * abx), py - (a[k, 1] + t * aby)
+                d = math.sqrt(dx * dx + dy * dy)
+                if d < dmin:
+                    dmin = d
+            if math.isnan(goff[g]):
+                if inside[gpoly[g]]:
+                    dmin = -dmin
+            else:
+                dmin = dmin - goff[g]
+            if dmin < best:
+                best = dmin
+        for c in range(radii.shape[0]):
+            dx, dy = px - centres[c, 0], py - centres[c, 1]
+            d = math.sqrt(dx * dx + dy * dy) - radii[c]
+            if d < best:
+                best = d
+        out[i] = best
+    return out
 
 
 def point_in_polygon(p, poly: np.ndarray) -> bool:
