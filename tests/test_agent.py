@@ -121,6 +121,32 @@ def test_resample_prediction_and_channel():
     assert ch.receive("A", 2.0) == [] and ch.receive("B", 2.0)[0].stamp == 1.0
 
 
+def test_resample_prediction_at_one_time_is_the_general_form_bit_for_bit():
+    """The one-point path of ``resample_prediction`` (n = 0, Python floats) gives the numpy
+    path's value exactly: random predictions, stamps, spacings and query times before,
+    inside (on the knots too), at the end and past it, extrapolated or held, one- and
+    two-point predictions, NaN query."""
+    import controllers.protocol as proto
+
+    rng = np.random.default_rng(5)
+    for k in range(4000):
+        m = int(rng.integers(0, 22))
+        stamp, dt = float(rng.uniform(0, 500)), float(rng.choice([0.5, 0.1, 0.25, 0.3]))
+        pred = rng.normal(0, 40, (m, 2))
+        msg = Message("A", stamp, np.array([1.0, 2.0, 0.3]), pred, np.zeros(m), dt)
+        t = stamp + float(rng.uniform(-1.0, (m + 2) * dt))
+        if k % 5 == 0 and m:
+            t = stamp + dt * int(rng.integers(0, m))          # on a knot
+        if k == 7:
+            t = float("nan")
+        for extra in (True, False):
+            one = resample_prediction(msg, t, 0, 0.5, extra)
+            # the general path: n = 1, first row (the same arithmetic per point)
+            ref = resample_prediction(msg, t, 1, 0.5, extra)[:1]
+            np.testing.assert_array_equal(one, ref)
+    assert proto._interp1(2.0, [1.0], [7.0]) == 7.0
+
+
 def test_registry():
     assert {"flmpc", "nmpc", "pi"} <= set(controller_names())     # plus any installed plug-ins
     with pytest.raises(ValueError, match="allowed names"):

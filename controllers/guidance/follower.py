@@ -195,6 +195,7 @@ class FollowerPlanner:
         st = self.settings
         self._stamps: deque[float] = deque()
         self._poses: deque[np.ndarray] = deque()
+        self._hist = None   # (stamps, poses) arrays of the two deques, made on first use
         self._pred = None  # (stamp, dt, positions (M,2), psi (M,))
         self.headway = st.headway
         """Headway currently used (after the rate limit), s."""
@@ -245,6 +246,7 @@ class FollowerPlanner:
                     pose[2] = prev + (pose[2] - prev + math.pi) % (2 * math.pi) - math.pi
                 self._stamps.append(float(m.stamp))
                 self._poses.append(pose)
+                self._hist = None
             pred = np.asarray(m.predicted, dtype=float)
             if pred.ndim == 2 and len(pred) >= 1 and m.dt > 0 and np.all(np.isfinite(pred)):
                 psi = np.asarray(m.predicted_psi, dtype=float)
@@ -257,13 +259,24 @@ class FollowerPlanner:
             while len(self._stamps) > 2 and self._stamps[1] < cut:
                 self._stamps.popleft()
                 self._poses.popleft()
+                self._hist = None
+
+    def _history(self) -> tuple[np.ndarray, np.ndarray]:
+        """The leader's pose history as arrays: stamps (n,), poses (n, 3); read-only, made
+        once per change of the history (the reference reads it several times a period)."""
+        if self._hist is None:
+            S = np.fromiter(self._stamps, float, len(self._stamps))
+            P = np.array(self._poses)
+            S.setflags(write=False)
+            P.setflags(write=False)
+            self._hist = (S, P)
+        return self._hist
 
     # --- the leader's pose at any time ----------------------------------------------------
     def leader_pose(self, tau: np.ndarray, t: float) -> np.ndarray:
         """Leader pose(s) [x, y, psi] at times tau, from history and predictions (module doc)."""
         tau = np.atleast_1d(np.asarray(tau, dtype=float))
-        S = np.fromiter(self._stamps, float, len(self._stamps))
-        P = np.array(self._poses)
+        S, P = self._history()
         out = np.empty((len(tau), 3))
         t_new = S[-1]
         past = tau <= t_new + 1e-9
@@ -337,8 +350,7 @@ class FollowerPlanner:
     # --- the extension (spacing = "safe", module docstring) -------------------------------
     def _track(self, t: float, t_end: float, ts: float):
         """Knots of the leader's track: times T, poses X (heading continuous), signed arc sig."""
-        S = np.fromiter(self._stamps, float, len(self._stamps))
-        P = np.array(self._poses)
+        S, P = self._history()
         n_f = int(math.floor((t_end - t) / ts + 1e-9)) + 1
         tf = t + ts * np.arange(n_f)
         tf = tf[tf > S[-1] + 1e-9]
