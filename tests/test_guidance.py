@@ -174,3 +174,27 @@ def test_unwrap_is_numpys_bit_for_bit():
         np.testing.assert_array_equal(unwrap(a), np.unwrap(a))
     a = rng.normal(0, 3, 1000)
     np.testing.assert_array_equal(unwrap(a), np.unwrap(a))
+
+
+def test_unwrap_near_is_the_numpy_form_bit_for_bit():
+    """``unwrap_near`` (Python floats for short sequences) against its numpy form: random
+    sequences and references, references exactly an odd multiple of pi away (Python's round
+    and numpy's both round half to even), an empty sequence, a NaN reference."""
+    import math
+
+    from controllers.guidance._util import unwrap_near
+
+    def numpy_form(angles, ref):
+        a = np.unwrap(np.asarray(angles, dtype=float))
+        return a - 2 * np.pi * np.round((a[0] - ref) / (2 * np.pi)) if a.size else a
+
+    rng = np.random.default_rng(4)
+    for k in range(3000):
+        n = int(rng.integers(0, 30))
+        a = rng.normal(0, rng.choice([0.5, 3.0, 20.0]), n).cumsum()
+        ref = float(rng.normal(0, rng.choice([1.0, 10.0, 100.0])))
+        if n and k % 9 == 0:
+            ref = float(a[0] - math.pi * rng.choice([1, -1, 3, 5]))
+        if k == 5:
+            ref = float("nan")
+        np.testing.assert_array_equal(unwrap_near(a, ref), numpy_form(a, ref))

@@ -66,7 +66,10 @@ def unwrap(angles) -> np.ndarray:
     a = np.asarray(angles, dtype=float)
     if a.ndim != 1 or a.size > 256:
         return np.unwrap(a)
-    v = a.tolist()
+    return np.array(_unwrap_list(a.tolist()))
+
+
+def _unwrap_list(v: list) -> list:
     out = v[:]
     pi, period = math.pi, 2 * math.pi
     acc = 0.0
@@ -77,7 +80,7 @@ def unwrap(angles) -> np.ndarray:
             ddmod = pi
         acc += 0.0 if abs(dd) < pi else ddmod - dd
         out[k] = v[k] + acc
-    return np.array(out)
+    return out
 
 
 def interp_angle(t: np.ndarray, ts: np.ndarray, angles: np.ndarray) -> np.ndarray:
@@ -86,11 +89,24 @@ def interp_angle(t: np.ndarray, ts: np.ndarray, angles: np.ndarray) -> np.ndarra
 
 
 def unwrap_near(angles: np.ndarray, ref: float) -> np.ndarray:
-    """Unwrap a sequence and shift it by a multiple of 2 pi so angles[0] is within pi of ref."""
-    a = unwrap(angles)
-    if a.size:
-        a = a - 2 * np.pi * np.round((a[0] - ref) / (2 * np.pi))
-    return a
+    """Unwrap a sequence and shift it by a multiple of 2 pi so angles[0] is within pi of ref.
+    (Short 1-D sequences on Python floats, bit for bit: Python's round, like numpy's, rounds
+    half to even.)"""
+    a = np.asarray(angles, dtype=float)
+    if a.ndim != 1 or a.size > 256:
+        a = np.unwrap(a)
+        if a.size:
+            a = a - 2 * np.pi * np.round((a[0] - ref) / (2 * np.pi))
+        return a
+    if not a.size:
+        return a.copy()
+    v = _unwrap_list(a.tolist())
+    q = (v[0] - float(ref)) / (2 * math.pi)
+    if q != q or q in (math.inf, -math.inf):
+        shift = 2 * math.pi * q       # numpy: a NaN / infinite shift makes every entry NaN
+    else:
+        shift = 2 * math.pi * round(q)
+    return np.array([x - shift for x in v])
 
 
 def wrap_pi(a: float) -> float:
