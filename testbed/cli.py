@@ -440,7 +440,9 @@ def bench_loop(json_file: Optional[Path] = typer.Option(None, "--json", help="Wr
                cases: str = typer.Option("S3,S2,E3,formation10", "--cases",
                                          help="Comma-separated: registry scenarios and formationN (N vessels)."),
                repeats: int = typer.Option(3, "--repeats", help="Loop and replay pairs per case, in turn; "
-                                                               "the least of each is taken (>= 1).")) -> None:
+                                                               "the least of each is taken (>= 1)."),
+               agent_threads: int = typer.Option(1, "--agent-threads", help="Threads stepping the agents of a "
+                                                 "control instant concurrently (1-64; the same run).")) -> None:
     """The closed loop against the physics it drives: loop / physics-only wall time, RTF, each part's share."""
     from testbed.bench import loop as bl
 
@@ -448,12 +450,14 @@ def bench_loop(json_file: Optional[Path] = typer.Option(None, "--json", help="Wr
         _fail(f"--duration {duration}: must be a finite number > 0 s")
     if not 1 <= repeats <= 100:
         _fail(f"--repeats {repeats}: must be an integer in 1..100")
+    if not 1 <= agent_threads <= 64:
+        _fail(f"--agent-threads {agent_threads}: must be an integer in 1..64")
     if json_file:
         _out_file(json_file, "--json")
     names = tuple(c.strip() for c in cases.split(",") if c.strip())
     if not names:
         _fail(f"--cases {cases!r}: expected comma-separated scenarios or formationN, e.g. S3,formation10")
-    res = bl.run(duration, names, repeats)         # an unknown scenario: ScenarioError, one line
+    res = bl.run(duration, names, repeats, agent_threads)   # an unknown scenario: ScenarioError, one line
     for name, r in res["cases"].items():
         sh = "  ".join(f"{p} {100 * r['shares'][p]:.0f}%" for p in bl.PARTS)
         typer.echo(f"{name:>12} ({r['vessels']} vessels): loop/physics {r['loop_over_physics']:.2f} "
@@ -538,12 +542,17 @@ def run(scenario: str = typer.Argument(..., help="Registry name (testbed list) o
                                                              "loopback only; 0.0.0.0 exposes the run to the network)."),
         port: int = typer.Option(8765, "--port", min=0, max=65535, help="With --live: TCP port (0: any free port)."),
         pace: Optional[float] = typer.Option(None, "--pace", min=0.0, help="With --live: simulated seconds per "
-                                                                          "wall-clock second (default 1; 0: as fast as possible).")) -> None:
+                                                                          "wall-clock second (default 1; 0: as fast as possible)."),
+        agent_threads: int = typer.Option(1, "--agent-threads", help="Threads stepping the agents of a control "
+                                          "instant concurrently (1-64): the same run, faster with many vessels "
+                                          "(their MILP solves overlap); solve times then include waits.")) -> None:
     """Run a scenario: run.mcap, layout.json (Foxglove), kpis.json and plots in the output folder."""
     from testbed.sim.runner import run_scenario
 
     if not live and (pace is not None or host != "127.0.0.1" or port != 8765):
         _fail("--pace, --host and --port apply only with --live")
+    if not 1 <= agent_threads <= 64:
+        _fail(f"--agent-threads {agent_threads}: must be an integer in 1..64")
     if out is not None:
         _out_dir(out)
     if tuned:
@@ -554,6 +563,9 @@ def run(scenario: str = typer.Argument(..., help="Registry name (testbed list) o
             typer.echo(f"--tuned: no tuned settings for {', '.join(missing)} (testbed tune ...): hand-set")
         set_ = extra + list(set_)      # the user's --set wins over the tuned settings
     sc, text = _load_scenario(scenario, seed, set_)
+    if agent_threads > 1 and sc.plant.compute_in_the_loop:
+        _fail("--agent-threads > 1 with plant.compute_in_the_loop: the thrust delay is each agent's measured "
+              "solve time, which other agents' threads would lengthen; use --agent-threads 1")
     out_dir = _out_dir(out or Path("runs") / sc.name)
     observers, server = [], None
     if live:
@@ -573,7 +585,7 @@ def run(scenario: str = typer.Argument(..., help="Registry name (testbed list) o
         if link:
             typer.echo(f"live: or open {link}")
     try:
-        res = run_scenario(sc, text, out_dir, progress=True, observers=observers)
+        res = run_scenario(sc, text, out_dir, progress=True, observers=observers, agent_threads=agent_threads)
     finally:
         if server is not None:
             server.close()

@@ -19,6 +19,11 @@ observers). The pair is repeated (``repeats``, 3 by default), loop and replay in
 on a shared machine the others only ever slow a run down), with the median of the
 per-pair ratios and both spreads beside it. ``rtf`` is simulated time over loop wall time;
 ``physics_rtf`` the replay's.
+
+``agent_threads`` > 1 steps the agents of a control instant concurrently
+(:class:`testbed.sim.simulation.Simulation`; the same run): their solves that release the
+GIL overlap. The agents' parts (planner, controller, EKF) are then measured in each thread
+and overlap in time, so the shares may add up to more than the loop ("other" is then 0).
 """
 
 from __future__ import annotations
@@ -113,7 +118,7 @@ def formation_scenario(n: int = 10, duration: float = 60.0) -> tuple:
     return Scenario.model_validate(doc), yaml.safe_dump(doc, sort_keys=False)
 
 
-def _loop_once(sc, text: str) -> tuple[float, float, dict, dict, str]:
+def _loop_once(sc, text: str, agent_threads: int = 1) -> tuple[float, float, dict, dict, str]:
     """One closed loop with its parts timed: (wall s, sim time s, parts s, applied thrust, status)."""
     from testbed.logs.observer import McapObserver
 
@@ -124,7 +129,7 @@ def _loop_once(sc, text: str) -> tuple[float, float, dict, dict, str]:
         observers = [_Timed(KpiObserver(), acc, "kpis"), _Timed(TraceRecorder(), acc, "kpis"),
                      _Timed(StaleLinkMonitor(), acc, "kpis"), _Timed(log, acc, "logging"),
                      _Solves(acc), cmds]
-        sim = Simulation(sc, text, observers=observers)
+        sim = Simulation(sc, text, observers=observers, agent_threads=agent_threads)
         sim.reset()
         _time_method(sim.plant, "step", acc, "physics")
         _time_method(sim.world, "physics_step", acc, "world")
@@ -136,6 +141,7 @@ def _loop_once(sc, text: str) -> tuple[float, float, dict, dict, str]:
         while not sim.done:
             sim.step()
         wall = time.perf_counter() - w0
+        sim.close()
         log.close()
     # the solve times are measured inside the agents, the EKF inside them too
     acc["other"] = max(0.0, wall - sum(acc[p] for p in PARTS if p != "other"))
@@ -155,7 +161,7 @@ def _replay_once(sc, text: str, u: dict, period: float) -> float:
     return time.perf_counter() - w1
 
 
-def measure(sc, text: str, repeats: int = 3) -> dict:
+def measure(sc, text: str, repeats: int = 3, agent_threads: int = 1) -> dict:
     """The closed loop with its parts timed, then the open-loop replay of its thrust, the
     pair ``repeats`` times in turn (loop, replay, loop, replay, ...) so that both see the
     same machine. On a shared machine a run is only ever slowed by others, so the figure
@@ -167,7 +173,7 @@ def measure(sc, text: str, repeats: int = 3) -> dict:
     period = Simulation(sc, text).control_period
     loops, replays = [], []
     for _ in range(int(repeats)):
-        loops.append(_loop_once(sc, text))
+        loops.append(_loop_once(sc, text, agent_threads))
         replays.append(_replay_once(sc, text, loops[-1][3], period))
     walls = [x[0] for x in loops]
     best = min(range(len(loops)), key=lambda i: walls[i])
@@ -176,6 +182,7 @@ def measure(sc, text: str, repeats: int = 3) -> dict:
     ratios = sorted(w / r for w, r in zip(walls, replays) if r > 0)
     return {
         "vessels": len(sc.vessels), "sim_time_s": sim_time, "status": status, "repeats": int(repeats),
+        "agent_threads": int(agent_threads),
         "loop_wall_s": wall, "physics_wall_s": phys,
         "loop_over_physics": wall / phys if phys > 0 else math.inf,
         "loop_over_physics_median": ratios[len(ratios) // 2] if ratios else math.inf,
@@ -187,14 +194,16 @@ def measure(sc, text: str, repeats: int = 3) -> dict:
     }
 
 
-def run(duration: float = 60.0, cases=("S3", "S2", "E3", "formation10"), repeats: int = 3) -> dict:
+def run(duration: float = 60.0, cases=("S3", "S2", "E3", "formation10"), repeats: int = 3,
+        agent_threads: int = 1) -> dict:
     from testbed.scenario.schema import load
 
-    out = {"duration_s": duration, "repeats": int(repeats), "machine": machine_info(), "cases": {}}
+    out = {"duration_s": duration, "repeats": int(repeats), "agent_threads": int(agent_threads),
+           "machine": machine_info(), "cases": {}}
     for case in cases:
         if case.startswith("formation"):
             sc, text = formation_scenario(int(case[len("formation"):] or 10), duration)
         else:
             sc, text = load(case, [f"timing.duration={duration}"])
-        out["cases"][case] = measure(sc, text, repeats)
+        out["cases"][case] = measure(sc, text, repeats, agent_threads)
     return out

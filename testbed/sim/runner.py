@@ -103,10 +103,12 @@ def threading_main() -> bool:
 
 
 def run_scenario(sc: Scenario, scenario_yaml: str, out_dir: Path | None, *, progress: bool = False,
-                 write_outputs: bool = True, observers=(), controllers: dict | None = None) -> RunResult:
+                 write_outputs: bool = True, observers=(), controllers: dict | None = None,
+                 agent_threads: int = 1) -> RunResult:
     """Run a validated scenario to its end with the standard observers (KPIs, traces, stale
     links, the MCAP log when outputs are written, a progress bar); write kpis.json and
-    plots into ``out_dir``. Extra ``observers`` are attached after those."""
+    plots into ``out_dir``. Extra ``observers`` are attached after those. ``agent_threads``:
+    :class:`Simulation`'s (the same run; > 1 overlaps the agents' solves)."""
     kpi_obs = KpiObserver()
     traces = TraceRecorder()
     obs = [kpi_obs, traces, StaleLinkMonitor()]
@@ -121,7 +123,7 @@ def run_scenario(sc: Scenario, scenario_yaml: str, out_dir: Path | None, *, prog
     if progress:
         obs.append(ProgressBar())
     obs.extend(observers)
-    sim = Simulation(sc, scenario_yaml, observers=obs, controllers=controllers)
+    sim = Simulation(sc, scenario_yaml, observers=obs, controllers=controllers, agent_threads=agent_threads)
     try:
         with _Stop() as stop:
             sim.reset()
@@ -131,6 +133,7 @@ def run_scenario(sc: Scenario, scenario_yaml: str, out_dir: Path | None, *, prog
         if log is not None:
             log.log_kpis(sim.time, _jsonable(result_kpis))
     finally:
+        sim.close()
         if log is not None:
             log.close()
     tr = traces.arrays()

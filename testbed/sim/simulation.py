@@ -57,7 +57,18 @@ class Simulation:
     """
 
     def __init__(self, scenario: Scenario, scenario_yaml: str = "", *, observers=(),
-                 controllers: dict | None = None, agents: dict | None = None) -> None:
+                 controllers: dict | None = None, agents: dict | None = None, agent_threads: int = 1) -> None:
+        if not (isinstance(agent_threads, int) and not isinstance(agent_threads, bool) and 1 <= agent_threads <= 64):
+            raise ValueError(f"agent_threads = {agent_threads!r}: must be an integer in [1, 64]")
+        if agent_threads > 1 and scenario.plant.compute_in_the_loop:
+            raise ValueError("agent_threads > 1 with plant.compute_in_the_loop: the thrust delay is each agent's "
+                             "measured solve time, which other agents' threads would lengthen; use agent_threads = 1")
+        self.agent_threads = agent_threads
+        """Threads that step the agents of one control instant concurrently (1: in turn). The
+        agents of an instant are independent (each sees the messages sent before it), so the
+        run is the same; solvers that release the GIL (HiGHS, OSQP, MuJoCo is not involved)
+        overlap. Solve times then include waits for the other agents' Python."""
+        self._pool = None
         self.scenario = scenario
         self.scenario_yaml = scenario_yaml
         self.observers = list(observers)
@@ -219,23 +230,16 @@ class Simulation:
             ob.on_messages(self, t, inbox)
         outputs = {}
         self._commands: dict[str, tuple[np.ndarray, float]] = {}
+        results = self._step_agents(t, inbox)
         for n in self.names:
-            obs = self.observation(n, t)
-            agent = self.agents[n]
-            ctrl = getattr(agent, "controller", None)
-            if isinstance(ctrl, FaultInjectable):
-                ctrl.inject_failure(self.world.solver_fault_active(n, t))
-            c0 = time.perf_counter()
-            try:
-                out = agent.step(obs, inbox[n], t)
-            except Exception as exc:     # noqa: BLE001 - an agent's bug ends the run, logged, not a crash
+            out, solve, exc = results[n]
+            if exc is not None:          # an agent's bug ends the run, logged, not a crash
                 self.status = "agent_error"
                 self.emit(t, "error", "agent_error", f"{n}: {type(exc).__name__}: {exc}"[:300])
                 self._controlled = True
                 self._commands = {}
                 self.last_outputs = outputs
                 return outputs
-            solve = time.perf_counter() - c0
             if out.message is not None:
                 self.channel.send(out.message, t)
             pp = self.plant_params[n]
@@ -250,6 +254,43 @@ class Simulation:
         self.last_outputs = outputs
         self._controlled = True
         return outputs
+
+    def _step_agents(self, t: float, inbox: dict) -> dict:
+        """Every agent's step at instant t: vessel -> (AgentOutput or None, solve wall time s,
+        the exception it raised or None). Observations are taken in vessel order first (each
+        vessel's sensors draw from their own stream); the steps run in turn, or with
+        ``agent_threads`` > 1 concurrently from the second instant on (the first, in turn,
+        builds every solver and compiled kernel in the main thread)."""
+        obs = {}
+        for n in self.names:
+            obs[n] = self.observation(n, t)
+            ctrl = getattr(self.agents[n], "controller", None)
+            if isinstance(ctrl, FaultInjectable):
+                ctrl.inject_failure(self.world.solver_fault_active(n, t))
+
+        def one(n):
+            c0 = time.perf_counter()
+            try:
+                out, exc = self.agents[n].step(obs[n], inbox[n], t), None
+            except Exception as e:       # noqa: BLE001 - reported by the caller
+                out, exc = None, e
+            return out, time.perf_counter() - c0, exc
+
+        if self.agent_threads <= 1 or self.k == 0 or len(self.names) < 2:
+            return {n: one(n) for n in self.names}
+        if self._pool is None:
+            from concurrent.futures import ThreadPoolExecutor
+
+            self._pool = ThreadPoolExecutor(self.agent_threads, thread_name_prefix="agent")
+        futures = {n: self._pool.submit(one, n) for n in self.names}
+        return {n: f.result() for n, f in futures.items()}
+
+    def close(self) -> None:
+        """Release the agent threads (``agent_threads`` > 1); the simulation can step again
+        afterwards (a new pool is made on demand)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
 
     def set_command(self, name: str, u) -> None:
         """Replace vessel ``name``'s thrust of this control instant (after :meth:`control`),
