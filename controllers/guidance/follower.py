@@ -85,6 +85,7 @@ from collections import deque
 
 import numpy as np
 
+from controllers.guidance import track_kernels
 from controllers.guidance._util import check_bool, check_choice, coerce_float, unwrap_near
 from controllers.protocol import resample_prediction
 
@@ -189,6 +190,8 @@ class FollowerPlanner:
         """vessel -> the leader of its fleet (a leader maps to itself), for the yield rules of
         ``spacing = "safe"``; vessels not in it are yielded to."""
         self.vessel_id = vessel_id
+        if self.settings.spacing == "safe":
+            track_kernels.warm_up()     # compiled once per process, not inside a control period
         self.reset()
 
     def reset(self) -> None:
@@ -371,40 +374,10 @@ class FollowerPlanner:
         """Poses [x, y, psi] of the track at arcs s_q: from the most recent segment (ending at
         or before knot k_now, an int or one per query) containing each; behind the smallest arc
         reached by then, straight back along the heading of the knot where it is reached;
-        ahead of the largest, that knot."""
-        s_q = np.atleast_1d(np.asarray(s_q, dtype=float))
-        k = np.broadcast_to(np.asarray(k_now, dtype=int), s_q.shape)
-        out = np.empty((len(s_q), 3))
-        kmax = int(k.max()) if len(k) else 0
-        if kmax >= 1:
-            a, b = sig[:kmax], sig[1:kmax + 1]
-            lo, hi = np.minimum(a, b), np.maximum(a, b)
-            inside = ((s_q[:, None] >= lo[None, :] - 1e-12) & (s_q[:, None] <= hi[None, :] + 1e-12)
-                      & (np.arange(kmax)[None, :] < k[:, None]))
-            has = inside.any(axis=1)
-            seg = kmax - 1 - np.argmax(inside[:, ::-1], axis=1)
-        else:
-            has = np.zeros(len(s_q), dtype=bool)
-            seg = np.zeros(len(s_q), dtype=int)
-        if has.any():
-            j = seg[has]
-            den = sig[j + 1] - sig[j]
-            safe = np.abs(den) > 1e-12
-            f = np.where(safe, (s_q[has] - sig[j]) / np.where(safe, den, 1.0), 1.0)
-            out[has] = X[j] + f[:, None] * (X[j + 1] - X[j])
-        if (~has).any():
-            idx = np.arange(len(sig))
-            # latest knot holding the smallest (largest) arc up to each knot
-            kmin = np.maximum.accumulate(np.where(sig == np.minimum.accumulate(sig), idx, 0))
-            khi = np.maximum.accumulate(np.where(sig == np.maximum.accumulate(sig), idx, 0))
-            q = np.nonzero(~has)[0]
-            km, kh = kmin[k[q]], khi[k[q]]
-            ahead = s_q[q] > sig[kh]
-            back = sig[km] - s_q[q]
-            psi0 = X[km, 2]
-            pts = np.column_stack([X[km, 0] - back * np.cos(psi0), X[km, 1] - back * np.sin(psi0), psi0])
-            out[q] = np.where(ahead[:, None], X[kh], pts)
-        return out
+        ahead of the largest, that knot (compiled: ``track_kernels.track_points``)."""
+        s_q = np.array(s_q, dtype=float, ndmin=1)      # copies: writable, contiguous (one kernel signature)
+        k = np.array(np.broadcast_to(np.asarray(k_now, dtype=np.int64), s_q.shape))
+        return track_kernels.track_points(X, sig, k, s_q)
 
     def _course(self, X, sig, k_now, s_q, psi_near) -> np.ndarray:
         """Course [rad] of the track at arcs s_q (central difference over +-course_half_width),
@@ -423,26 +396,10 @@ class FollowerPlanner:
     @staticmethod
     def _progress(X, sig, k_now: int, p) -> np.ndarray:
         """Arcs of the points of the track (up to knot k_now) nearest to positions p (M, 2); the
-        track continues straight back behind its first knot (negative arcs), as the slots do."""
-        p = np.atleast_2d(np.asarray(p, dtype=float))[:, :2]
-        c0, s0 = math.cos(X[0, 2]), math.sin(X[0, 2])
-        back = -((p[:, 0] - X[0, 0]) * c0 + (p[:, 1] - X[0, 1]) * s0)
-        foot_b = X[0, :2][None, :] - back[:, None] * np.array([c0, s0])[None, :]
-        d_back = np.where(back > 0, np.hypot(foot_b[:, 0] - p[:, 0], foot_b[:, 1] - p[:, 1]), np.inf)
-        s_back = sig[0] - back
-        A, B = X[:k_now, :2], X[1:k_now + 1, :2]
-        if len(A) == 0:
-            return np.where(back > 0, s_back, sig[0])
-        d = B - A
-        L2 = np.einsum("ij,ij->i", d, d)
-        rel = p[:, None, :] - A[None, :, :]                               # (M, S, 2)
-        f = np.clip(np.einsum("msj,sj->ms", rel, d) / np.where(L2 > 0, L2, 1.0)[None, :], 0.0, 1.0)
-        foot = A[None, :, :] + f[:, :, None] * d[None, :, :]
-        dist = np.hypot(foot[..., 0] - p[:, None, 0], foot[..., 1] - p[:, None, 1])
-        j = np.argmin(dist, axis=1)
-        m = np.arange(len(p))
-        s_track = sig[j] + f[m, j] * (sig[j + 1] - sig[j])
-        return np.where(d_back < dist[m, j] - 1e-9, s_back, s_track)
+        track continues straight back behind its first knot (negative arcs), as the slots do
+        (compiled: ``track_kernels.progress``)."""
+        p = np.array(np.atleast_2d(np.asarray(p, dtype=float))[:, :2])       # a writable contiguous copy
+        return track_kernels.progress(X, sig, int(k_now), p)
 
     def _own_position(self, stamp: float, eta, own=None) -> np.ndarray:
         """This follower's own position at ``stamp`` (from the positions given to ``reference``,
