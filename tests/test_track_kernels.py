@@ -141,3 +141,77 @@ def test_kernels_on_a_stopped_leader():
     np.testing.assert_allclose(got[2], X[0], atol=0)
     pr = tk.progress(X, sig, 5, np.array([[3.0, -2.0], [3.0 - 4.0 * math.cos(0.5), -2.0 - 4.0 * math.sin(0.5)]]))
     np.testing.assert_allclose(pr, [0.0, -4.0], atol=1e-12)
+
+
+def _leader_pose_numpy(tau, t, S, P, pred, max_age, policy, max_extrapolation):
+    """FollowerPlanner.leader_pose before the change, its settings and state as arguments."""
+    tau = np.atleast_1d(np.asarray(tau, dtype=float))
+    out = np.empty((len(tau), 3))
+    t_new = S[-1]
+    past = tau <= t_new + 1e-9
+    if np.any(past):
+        tp = tau[past]
+        out[past] = np.column_stack([np.interp(tp, S, P[:, c]) for c in range(3)])
+    fut = ~past
+    if not np.any(fut):
+        return out
+    tf = tau[fut]
+    fresh = pred is not None and (t - pred[0]) <= max_age + 1e-9
+    if fresh:
+        stamp, dt, pos, psi = pred
+        tt = stamp + dt * np.arange(len(pos))
+        if tt[0] > t_new + 1e-9:
+            tt = np.concatenate([[t_new], tt])
+            pos = np.vstack([P[-1, :2], pos])
+            psi = np.concatenate([[P[-1, 2]], psi])
+    else:
+        tt, pos, psi = S[-2:], P[-2:, :2], P[-2:, 2]
+    res = np.column_stack([np.interp(tf, tt, pos[:, 0]), np.interp(tf, tt, pos[:, 1]),
+                           np.interp(tf, tt, psi)])
+    beyond = tf > tt[-1]
+    if np.any(beyond) and policy == "extrapolate" and len(tt) >= 2 and tt[-1] - tt[-2] > 1e-9:
+        vel = (pos[-1] - pos[-2]) / (tt[-1] - tt[-2])
+        ahead = np.minimum(tf[beyond] - tt[-1], max_extrapolation)
+        res[beyond, :2] = pos[-1] + ahead[:, None] * vel
+        res[beyond, 2] = psi[-1]
+    out[fut] = res
+    return out
+
+
+def test_interp_is_numpys_bit_for_bit():
+    rng = np.random.default_rng(7)
+    for n in (1, 2, 5, 40):
+        xp = np.cumsum(rng.uniform(0.01, 1.0, n))
+        fp = rng.normal(0, 10, n)
+        fp[rng.random(n) < 0.1] = np.inf
+        xs = np.concatenate([rng.uniform(xp[0] - 1, xp[-1] + 1, 200), xp, [np.nan, -np.inf, np.inf]])
+        got = np.array([tk.interp(x, xp, fp) for x in xs])
+        _same(got, np.interp(xs, xp, fp))
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_leader_pose_is_the_numpy_form_bit_for_bit(seed):
+    from controllers.guidance.follower import FollowerPlanner, FollowerSettings
+
+    rng = np.random.default_rng(200 + seed)
+    for _ in range(25):
+        n = int(rng.integers(1, 60))
+        S = np.cumsum(rng.uniform(0.05, 0.6, n)) + rng.uniform(0, 50)
+        P = np.column_stack([rng.normal(0, 30, (n, 2)), np.cumsum(rng.normal(0, 0.2, n))])
+        t = S[-1] + rng.uniform(0.0, 3.0)
+        pred = None
+        if rng.random() < 0.8:
+            m = int(rng.integers(1, 25))
+            stamp = S[-1] + rng.choice([0.0, rng.uniform(0.0, 1.0)])
+            pred = (float(stamp), float(rng.uniform(0.05, 0.5)), rng.normal(0, 30, (m, 2)), rng.normal(0, 1, m))
+        st = FollowerSettings(max_prediction_age=float(rng.uniform(0.2, 3.0)),
+                              prediction_policy=str(rng.choice(["extrapolate", "hold"])),
+                              max_extrapolation=float(rng.uniform(0.0, 10.0)))
+        fp = FollowerPlanner("lead", st)
+        fp._hist = (S, P)          # the state leader_pose reads
+        fp._stamps.append(S[0])
+        fp._pred = pred
+        tau = np.concatenate([rng.uniform(S[0] - 5.0, t + 40.0, 30), S[rng.integers(0, n, 3)], [np.nan]])
+        want = _leader_pose_numpy(tau, t, S, P, pred, st.max_prediction_age, st.prediction_policy,
+                                  st.max_extrapolation)
+        _same(fp.leader_pose(tau, t), want)

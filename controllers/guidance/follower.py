@@ -90,6 +90,9 @@ from controllers.guidance._util import check_bool, check_choice, coerce_float, u
 from controllers.protocol import resample_prediction
 
 
+_NO_POS, _NO_PSI = np.zeros((1, 2)), np.zeros(1)     # leader_pose's prediction arguments when there is none
+
+
 @dataclasses.dataclass(frozen=True)
 class FollowerSettings:
     """Settings of the follower global planner (eq. 14-16)."""
@@ -190,8 +193,7 @@ class FollowerPlanner:
         """vessel -> the leader of its fleet (a leader maps to itself), for the yield rules of
         ``spacing = "safe"``; vessels not in it are yielded to."""
         self.vessel_id = vessel_id
-        if self.settings.spacing == "safe":
-            track_kernels.warm_up()     # compiled once per process, not inside a control period
+        track_kernels.warm_up()     # compiled once per process, not inside a control period
         self.reset()
 
     def reset(self) -> None:
@@ -255,8 +257,8 @@ class FollowerPlanner:
                 psi = np.asarray(m.predicted_psi, dtype=float)
                 if psi.shape != (len(pred),):
                     psi = np.full(len(pred), pose[2])
-                self._pred = (float(m.stamp), float(m.dt), pred[:, :2].copy(),
-                              unwrap_near(psi, pose[2]))
+                self._pred = (float(m.stamp), float(m.dt), np.array(pred[:, :2]),
+                              np.array(unwrap_near(psi, pose[2]), dtype=float))
         if self._stamps:
             cut = self._stamps[-1] - self.settings.history_length
             while len(self._stamps) > 2 and self._stamps[1] < cut:
@@ -277,45 +279,19 @@ class FollowerPlanner:
 
     # --- the leader's pose at any time ----------------------------------------------------
     def leader_pose(self, tau: np.ndarray, t: float) -> np.ndarray:
-        """Leader pose(s) [x, y, psi] at times tau, from history and predictions (module doc)."""
-        tau = np.atleast_1d(np.asarray(tau, dtype=float))
+        """Leader pose(s) [x, y, psi] at times tau, from history and predictions (module doc;
+        compiled: ``track_kernels.leader_pose``)."""
+        tau = np.array(tau, dtype=float, ndmin=1)      # a writable contiguous copy (one kernel signature)
         S, P = self._history()
-        out = np.empty((len(tau), 3))
-        t_new = S[-1]
-        past = tau <= t_new + 1e-9
-        if np.any(past):
-            tp = tau[past]
-            out[past] = np.column_stack([np.interp(tp, S, P[:, c]) for c in range(3)])
-        fut = ~past
-        if not np.any(fut):
-            return out
-        tf = tau[fut]
-        pol = self.settings.prediction_policy
+        st = self.settings
         pred = self._pred
-        fresh = pred is not None and (t - pred[0]) <= self.settings.max_prediction_age + 1e-9
+        fresh = pred is not None and (t - pred[0]) <= st.max_prediction_age + 1e-9
         if fresh:
             stamp, dt, pos, psi = pred
-            tt = stamp + dt * np.arange(len(pos))
-            # join newest history pose and the predictions into one time series
-            if tt[0] > t_new + 1e-9:
-                tt = np.concatenate([[t_new], tt])
-                pos = np.vstack([P[-1, :2], pos])
-                psi = np.concatenate([[P[-1, 2]], psi])
         else:
-            tt, pos, psi = S[-2:], P[-2:, :2], P[-2:, 2]
-        res = np.column_stack([np.interp(tf, tt, pos[:, 0]), np.interp(tf, tt, pos[:, 1]),
-                               np.interp(tf, tt, psi)])
-        beyond = tf > tt[-1]
-        if np.any(beyond) and pol == "extrapolate" and len(tt) >= 2 and tt[-1] - tt[-2] > 1e-9:
-            vel = (pos[-1] - pos[-2]) / (tt[-1] - tt[-2])
-            # extrapolate at most max_extrapolation s past the newest information, then hold:
-            # with the leader's messages lost for long, the follower's reference stops and
-            # waits instead of sailing on a guess (fault scenario fault_leader_comm)
-            ahead = np.minimum(tf[beyond] - tt[-1], self.settings.max_extrapolation)
-            res[beyond, :2] = pos[-1] + ahead[:, None] * vel
-            res[beyond, 2] = psi[-1]
-        out[fut] = res
-        return out
+            stamp, dt, pos, psi = 0.0, 0.0, _NO_POS, _NO_PSI
+        return track_kernels.leader_pose(tau, S, P, fresh, stamp, dt, pos, psi,
+                                         st.prediction_policy == "extrapolate", float(st.max_extrapolation))
 
     # --- the reference (eq. 14-16) ----------------------------------------------------------
     def reference(self, t: float, eta: np.ndarray | None, horizon: int, ts: float) -> np.ndarray:

@@ -1,6 +1,7 @@
-"""Compiled geometry of the follower's leader track (``controllers.guidance.follower``,
-``spacing = "safe"``): points of the track at given arcs, and the arcs of the track points
-nearest to given positions. numba-compiled, cached beside this file.
+"""Compiled geometry of the follower's leader track (``controllers.guidance.follower``):
+the leader's pose at given times, points of the track at given arcs, and the arcs of the
+track points nearest to given positions (``spacing = "safe"``). numba-compiled, cached
+beside this file.
 
 Why: the follower evaluates these every control period on a track of tens to a few
 hundred knots and 1-20 queries; numpy's per-call overhead on such small arrays was most of
@@ -8,6 +9,11 @@ their cost (issue 15). The kernels are the loops of the same operations, in the 
 on the same data: ``tests/test_guidance.py`` holds the numpy forms they replaced and checks
 them bit for bit, NaN included.
 
+* ``leader_pose(tau, t, S, P, ...)``: ``FollowerPlanner.leader_pose``: the history (stamps
+  S, poses P) interpolated up to its newest stamp; after it, the shared prediction when
+  fresh (joined to the newest history pose), else the last two history poses; beyond the
+  information, held, or extrapolated at the last velocity for at most ``max_extrapolation``
+  s. ``interp`` is ``np.interp`` for one x, numpy's C loop.
 * ``track_points(X, sig, k, s_q)``: the pose [x, y, psi] at arc ``s_q[q]`` on the most
   recent segment (ending at or before knot ``k[q]``) that contains it, linearly
   interpolated; behind the smallest arc reached by knot ``k[q]``, straight back along the
@@ -41,6 +47,99 @@ def _np_max(a: float, b: float) -> float:
     if a != a or b != b:
         return math.nan
     return a if a >= b else b
+
+
+@numba.njit(cache=True)
+def interp(x: float, xp, fp) -> float:
+    """``np.interp(x, xp, fp)`` for one x, bit for bit: numpy's C loop (one knot, NaN x, the
+    ends held, a knot hit exactly, the slope and its NaN retry); xp increasing."""
+    n = xp.shape[0]
+    if n == 1:
+        return fp[0]
+    if x != x:
+        return x
+    if x < xp[0]:
+        return fp[0]
+    if x >= xp[n - 1]:
+        return fp[n - 1]
+    lo, hi = 0, n - 1
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if xp[mid] <= x:
+            lo = mid
+        else:
+            hi = mid
+    if xp[lo] == x:
+        return fp[lo]
+    slope = (fp[lo + 1] - fp[lo]) / (xp[lo + 1] - xp[lo])
+    r = slope * (x - xp[lo]) + fp[lo]
+    if r != r:
+        r = slope * (x - xp[lo + 1]) + fp[lo + 1]
+        if r != r and fp[lo] == fp[lo + 1]:
+            r = fp[lo]
+    return r
+
+
+@numba.njit(cache=True)
+def leader_pose(tau, S, P, fresh, stamp, dt, pos, psi, extrapolate, max_extrapolation):
+    """tau (M,) times; S (n,) history stamps, P (n, 3) history poses; fresh: whether the
+    prediction (stamp, dt, pos (m, 2), psi (m,)) is used; extrapolate: the policy
+    "extrapolate" -> (M, 3) poses [x, y, psi] (module docstring)."""
+    M = tau.shape[0]
+    n = S.shape[0]
+    out = np.empty((M, 3))
+    t_new = S[n - 1]
+    n_fut = 0
+    for q in range(M):
+        if tau[q] <= t_new + 1e-9:
+            for c in range(3):
+                out[q, c] = interp(tau[q], S, P[:, c])
+        else:
+            n_fut += 1
+    if n_fut == 0:
+        return out
+    if fresh:
+        m = pos.shape[0]
+        tt0 = stamp
+        join = tt0 > t_new + 1e-9
+        L = m + 1 if join else m
+        tt = np.empty(L)
+        px = np.empty(L)
+        py = np.empty(L)
+        ph = np.empty(L)
+        o = 0
+        if join:
+            tt[0], px[0], py[0], ph[0] = t_new, P[n - 1, 0], P[n - 1, 1], P[n - 1, 2]
+            o = 1
+        for i in range(m):
+            tt[o + i] = stamp + dt * i
+            px[o + i], py[o + i], ph[o + i] = pos[i, 0], pos[i, 1], psi[i]
+    else:
+        L = 2 if n >= 2 else 1
+        tt = np.empty(L)
+        px = np.empty(L)
+        py = np.empty(L)
+        ph = np.empty(L)
+        for i in range(L):
+            tt[i], px[i], py[i], ph[i] = S[n - L + i], P[n - L + i, 0], P[n - L + i, 1], P[n - L + i, 2]
+    extr = extrapolate and L >= 2 and tt[L - 1] - tt[L - 2] > 1e-9
+    if extr:
+        vx = (px[L - 1] - px[L - 2]) / (tt[L - 1] - tt[L - 2])
+        vy = (py[L - 1] - py[L - 2]) / (tt[L - 1] - tt[L - 2])
+    for q in range(M):
+        x = tau[q]
+        if x <= t_new + 1e-9:
+            continue
+        if extr and x > tt[L - 1]:
+            ahead = min(x - tt[L - 1], max_extrapolation)
+            out[q, 0] = px[L - 1] + ahead * vx
+            out[q, 1] = py[L - 1] + ahead * vy
+            out[q, 2] = ph[L - 1]
+        else:
+            out[q, 0] = interp(x, tt, px)
+            out[q, 1] = interp(x, tt, py)
+            out[q, 2] = interp(x, tt, ph)
+    return out
 
 
 @numba.njit(cache=True)
@@ -162,6 +261,11 @@ def warm_up() -> None:
     global _warm
     if _warm:
         return
+    S, P = np.array([0.0, 1.0]), np.zeros((2, 3))
+    S.setflags(write=False)                 # the follower's history arrays are read-only
+    P.setflags(write=False)
+    for fresh in (False, True):
+        leader_pose(np.array([0.5, 2.0]), S, P, fresh, 1.0, 0.1, np.zeros((2, 2)), np.zeros(2), True, 1.0)
     for ro_x, ro_sig in ((False, False), (True, False), (False, True), (True, True)):
         X = np.zeros((3, 3))                # the follower's history arrays are read-only
         sig = np.array([0.0, 1.0, 2.0])
