@@ -282,10 +282,10 @@ class Agent:
     def _note_prediction_error(self, old: Message, new: Message, ts: float) -> None:
         """Record how far ``old`` predicted ``new``'s sender would be at ``new``'s stamp."""
         pose = np.asarray(new.pose, dtype=float)[:2]
-        if not np.all(np.isfinite(pose)) or new.stamp <= old.stamp:
+        if not np.isfinite(pose).all() or new.stamp <= old.stamp:
             return
         p = resample_prediction(old, float(new.stamp), 0, ts, True)[0]
-        if not np.all(np.isfinite(p)):
+        if not np.isfinite(p).all():
             return
         buf = self._pred_err.setdefault(new.vessel_id, deque())
         buf.append((float(new.stamp), float(np.hypot(*(pose - p)))))
@@ -355,7 +355,7 @@ class Agent:
                       for m in latest]
             errors = self.prediction_errors(t)
             margins = self.neighbour_margins(t, errors)
-            keep = [k for k, o in enumerate(others) if np.all(np.isfinite(o))]
+            keep = [k for k, o in enumerate(others) if np.isfinite(o).all()]
             extra = [margins[latest[k].vessel_id] for k in keep]
             static = self.static_points
             if k_u > 0:
@@ -389,7 +389,7 @@ class Agent:
         pe = out.predicted_eta
         if st.prefer_controller_prediction and pe is not None and len(pe) >= N + 1:
             pred = np.asarray(pe, dtype=float)[:N + 1]
-            if not np.all(np.isfinite(pred)):
+            if not np.isfinite(pred).all():
                 pred = ref
         else:
             pred = ref

@@ -191,7 +191,7 @@ class GaussNewtonSQP:
             out = self._out_step
             d = out[:nU].copy()
             lam, gd, c0, v0, miss = out[nU], out[nU + 1], out[nU + 2], out[nU + 3], out[nU + 4]
-            if not (miss <= 1e-6 and np.all(np.isfinite(d))):
+            if not (miss <= 1e-6 and np.isfinite(d).all()):
                 # the velocity bounds cannot be met within the linearisation: box-only QP
                 relaxed += 1
                 self._ev_box()
@@ -199,7 +199,7 @@ class GaussNewtonSQP:
                 d = out[:nU].copy()
                 gd, c0, v0 = out[nU], out[nU + 1], out[nU + 2]
                 lam = 0.0
-                if not np.all(np.isfinite(d)):
+                if not np.isfinite(d).all():
                     status = "qp_failed"
                     break
             step = float(np.max(np.abs(d)))

@@ -307,7 +307,7 @@ class NMPC:
             if ref.shape != (N + 1, 3):
                 raise ValueError(f"reference shape {ref.shape}, expected {(N + 1, 3)}")
             x0 = np.concatenate([np.asarray(obs.eta, float), np.asarray(obs.nu, float)])
-            if not (np.all(np.isfinite(x0)) and np.all(np.isfinite(ref))):
+            if not (np.isfinite(x0).all() and np.isfinite(ref).all()):
                 raise ValueError("non-finite observation or reference")
             ref = ref.copy()
             ref[:, 2] = unwrap_heading_reference(x0[2], ref[:, 2])
@@ -341,7 +341,7 @@ class NMPC:
                 ok = bool(stats.get("success", False))
                 U = np.stack([w[10 * i + 6: 10 * i + 10] for i in range(N)])
                 X = np.stack([w[10 * i: 10 * i + 6] for i in range(N + 1)])
-            if not ok or not (np.all(np.isfinite(U)) and np.all(np.isfinite(X))):
+            if not ok or not (np.isfinite(U).all() and np.isfinite(X).all()):
                 return self._fallback(t0, status, iterations)
         except Exception as exc:  # the controller never raises to the caller
             return self._fallback(t0, f"exception: {type(exc).__name__}: {exc}", iterations)

@@ -185,7 +185,7 @@ class ThrusterStatus:
     def __post_init__(self) -> None:
         e = np.asarray(self.effectiveness, dtype=float).reshape(-1)
         h = np.asarray(self.held, dtype=float).reshape(-1)
-        if e.shape != (4,) or not np.all(np.isfinite(e)) or np.any(e < 0):
+        if e.shape != (4,) or not np.isfinite(e).all() or np.any(e < 0):
             raise ValueError(f"ThrusterStatus.effectiveness = {self.effectiveness!r}: 4 finite numbers >= 0")
         if h.shape != (4,) or np.any(np.isinf(h)):
             raise ValueError(f"ThrusterStatus.held = {self.held!r}: 4 numbers, NaN where not stuck")

@@ -240,7 +240,7 @@ class FollowerPlanner:
                     self._others[m.vessel_id] = m
         for m in sorted((m for m in messages if m.vessel_id == self.leader_id), key=lambda m: m.stamp):
             pose = np.asarray(m.pose, dtype=float).copy()
-            if pose.shape != (3,) or not np.all(np.isfinite(pose)):
+            if pose.shape != (3,) or not np.isfinite(pose).all():
                 continue  # corrupt message: ignored
             if self._stamps and m.stamp <= self._stamps[-1] + 1e-9:
                 if abs(m.stamp - self._stamps[-1]) > 1e-9:
@@ -253,7 +253,7 @@ class FollowerPlanner:
                 self._poses.append(pose)
                 self._hist = None
             pred = np.asarray(m.predicted, dtype=float)
-            if pred.ndim == 2 and len(pred) >= 1 and m.dt > 0 and np.all(np.isfinite(pred)):
+            if pred.ndim == 2 and len(pred) >= 1 and m.dt > 0 and np.isfinite(pred).all():
                 psi = np.asarray(m.predicted_psi, dtype=float)
                 if psi.shape != (len(pred),):
                     psi = np.full(len(pred), pose[2])
@@ -301,7 +301,7 @@ class FollowerPlanner:
         self._t_last = float(t)
         if eta is not None and st.spacing == "safe":
             e = np.asarray(eta, dtype=float)[:2]
-            if np.all(np.isfinite(e)):
+            if np.isfinite(e).all():
                 self._own.append((float(t), e.copy()))
                 while len(self._own) > 2 and self._own[0][0] < float(t) - 30.0:
                     self._own.popleft()
@@ -480,7 +480,7 @@ class FollowerPlanner:
                 if math.hypot(gap_b[0], gap_b[1]) > reach:
                     continue                  # cannot reach the slots within the horizon
                 pred = resample_prediction(m, t, H, ts, t - m.stamp <= st.max_prediction_age + 1e-9)
-                if np.all(np.isfinite(pred)):
+                if np.isfinite(pred).all():
                     obs.append(pred)
             # the leader itself: its predicted positions on this grid
             lead_now = self.leader_pose(t_rows, t)[:, :2]

@@ -66,7 +66,7 @@ class Route:
 
     def __post_init__(self) -> None:
         wp = np.asarray(self.waypoints, dtype=float)
-        if wp.ndim != 2 or wp.shape[1] != 2 or not np.all(np.isfinite(wp)):
+        if wp.ndim != 2 or wp.shape[1] != 2 or not np.isfinite(wp).all():
             raise ValueError(f"Route.waypoints: must be a finite (K, 2) array, got shape {wp.shape}")
         keep = np.ones(len(wp), dtype=bool)
         keep[1:] = np.linalg.norm(np.diff(wp, axis=0), axis=1) > 1e-9
@@ -328,7 +328,7 @@ class LeaderPlanner:
         blocked = np.zeros(n + 1, dtype=bool)
         for vid, m in sorted(self._others.items()):
             o = resample_prediction(m, t, n, ts, t - m.stamp <= st.max_prediction_age + 1e-9)
-            if not np.all(np.isfinite(o)):
+            if not np.isfinite(o).all():
                 continue
             near = np.hypot(pos[:, None, 0] - o[None, :, 0], pos[:, None, 1] - o[None, :, 1]) < st.give_way
             ij = np.abs(np.arange(n + 1)[:, None] - np.arange(n + 1)[None, :]) <= w

@@ -641,7 +641,7 @@ class LocalPlanner:
         st = self.settings
         n_o = len(others)
         extra = np.zeros(n_o) if other_margins is None else np.asarray(other_margins, dtype=float).reshape(-1)
-        if extra.shape != (n_o,) or not np.all(np.isfinite(extra)) or np.any(extra < 0):
+        if extra.shape != (n_o,) or not np.isfinite(extra).all() or np.any(extra < 0):
             raise ValueError(f"other_margins: {n_o} finite values >= 0 expected, got {other_margins!r}")
         prio = np.zeros(n_o, dtype=int) if other_priority is None else \
             np.sign(np.asarray(other_priority, dtype=float).reshape(-1)).astype(int)
@@ -657,11 +657,11 @@ class LocalPlanner:
         p0 = np.asarray(p0, dtype=float)[:2]
         psi_seed = float(ref[0, 2]) if ref.shape[1] > 2 else 0.0
         self._ref_psi = ref[:, 2] if (st.heading_follow_reference and ref.shape[1] > 2
-                                      and np.all(np.isfinite(ref[:, 2]))) else None
+                                      and np.isfinite(ref[:, 2]).all()) else None
         if N < 1:
             pos = p0[None, :].copy()
             return self._finish(pos, psi_seed, Diagnostics(status="empty_horizon"), t0, 0, 0)
-        finite = bool(np.all(np.isfinite(ref)) and np.all(np.isfinite(p0)))
+        finite = bool(np.isfinite(ref).all() and np.isfinite(p0).all())
         self._t_plan = t0
         try:
             if not finite:
@@ -698,7 +698,7 @@ class LocalPlanner:
                                    fallback="relaxed")
         if pos is None:
             self._streak += 1
-            if not np.all(np.isfinite(ref)):
+            if not np.isfinite(ref).all():
                 ref = np.tile(np.r_[p0, psi_seed if math.isfinite(psi_seed) else 0.0], (N + 1, 1))
                 psi_seed = float(ref[0, 2])
             name = None
@@ -747,10 +747,10 @@ class LocalPlanner:
         if pos is None:
             self._streak += 1
             if not finite:
-                ref = np.tile(np.r_[p0 if np.all(np.isfinite(p0)) else np.zeros(2),
+                ref = np.tile(np.r_[p0 if np.isfinite(p0).all() else np.zeros(2),
                                     psi_seed if math.isfinite(psi_seed) else 0.0], (N + 1, 1))
                 psi_seed = float(ref[0, 2])
-                if not np.all(np.isfinite(p0)):
+                if not np.isfinite(p0).all():
                     p0 = np.zeros(2)
             pos, name, check = self._brake(p0, ts, N, others, static_points, v0)
             diag = Diagnostics(status=f"{name}: {check['summary']} ({'; '.join(why)})", failed=True, fallback=name)
@@ -788,7 +788,7 @@ class LocalPlanner:
             parts_now.append(d0)
         for o in others:
             o = np.asarray(o, dtype=float).reshape(-1, 2)
-            if len(o) == 0 or not np.all(np.isfinite(o)):
+            if len(o) == 0 or not np.isfinite(o).all():
                 continue
             idx = np.minimum(np.arange(1, N + 1), len(o) - 1)
             parts_q.append(o[idx][:, None, :])
@@ -856,7 +856,7 @@ class LocalPlanner:
     def _brake(self, p0, ts, N, others, static_points, v0):
         """The braking exit (module docstring): (positions, "brake" or "evade", check)."""
         st = self.settings
-        if v0 is None or not np.all(np.isfinite(np.asarray(v0, dtype=float))):
+        if v0 is None or not np.isfinite(np.asarray(v0, dtype=float)).all():
             prev = self._prev
             v0 = (prev[1] - prev[0]) / ts if prev is not None and len(prev) >= 2 else np.zeros(2)
         v0 = np.asarray(v0, dtype=float)[:2]
@@ -931,7 +931,7 @@ class LocalPlanner:
             if mask is not None and not mask[j]:
                 continue
             o = np.asarray(o, dtype=float).reshape(-1, 2)[:N + 1]
-            if len(o) and np.all(np.isfinite(o)) and np.min(np.linalg.norm(o - p0, axis=1)) < reach + self._extra_of(j):
+            if len(o) and np.isfinite(o).all() and np.min(np.linalg.norm(o - p0, axis=1)) < reach + self._extra_of(j):
                 return True
         return False
 
