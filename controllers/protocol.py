@@ -110,63 +110,16 @@ class Message:
 def resample_prediction(msg: Message, t: float, n: int, ts: float, extrapolate: bool) -> np.ndarray:
     """A message's predicted positions at t + i ts, i = 0..n: (n+1, 2). Linear interpolation
     on stamp + j dt, the first point held before it; after the last point held, or
-    extrapolated at the last segment's velocity when ``extrapolate``."""
-    pred = np.asarray(msg.predicted, dtype=float).reshape(-1, 2)
+    extrapolated at the last segment's velocity when ``extrapolate`` (compiled:
+    ``controllers.protocol_kernels.resample``)."""
+    from controllers import protocol_kernels     # numba: imported when first needed, not with the types
+
+    pred = np.array(msg.predicted, dtype=float).reshape(-1, 2)     # a contiguous copy
     if len(pred) == 0:
-        pred = np.asarray(msg.pose, dtype=float)[None, :2]
-    if n == 0:     # one point (an agent checks each new message against the last one's)
-        return np.array([_resample_one(pred, float(msg.stamp), float(msg.dt), float(t) + float(ts) * 0.0,
-                                       extrapolate)])
-    tt = msg.stamp + msg.dt * np.arange(len(pred)) if len(pred) > 1 else np.array([msg.stamp])
-    q = t + ts * np.arange(n + 1)
-    out = np.column_stack([np.interp(q, tt, pred[:, 0]), np.interp(q, tt, pred[:, 1])])
-    if extrapolate and len(pred) >= 2 and msg.dt > 0:
-        vel = (pred[-1] - pred[-2]) / msg.dt
-        late = q > tt[-1]
-        out[late] = pred[-1] + (q[late] - tt[-1])[:, None] * vel
-    return out
-
-
-def _interp1(x: float, xp: list, fp: list) -> float:
-    """``np.interp(x, xp, fp)`` for one x on Python floats, bit for bit: numpy's C loop (the
-    one-knot case, NaN x, the ends held, a knot hit exactly, the slope and its NaN retry);
-    tests/test_agent.py."""
-    n = len(xp)
-    if n == 1:
-        return fp[0]
-    if x != x:
-        return x
-    if x < xp[0]:
-        return fp[0]
-    if x >= xp[-1]:
-        return fp[-1]
-    lo, hi = 0, n - 1
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        if xp[mid] <= x:
-            lo = mid
-        else:
-            hi = mid
-    if xp[lo] == x:
-        return fp[lo]
-    slope = (fp[lo + 1] - fp[lo]) / (xp[lo + 1] - xp[lo])
-    r = slope * (x - xp[lo]) + fp[lo]
-    if r != r:
-        r = slope * (x - xp[lo + 1]) + fp[lo + 1]
-        if r != r and fp[lo] == fp[lo + 1]:
-            r = fp[lo]
-    return r
-
-
-def _resample_one(pred: np.ndarray, stamp: float, dt: float, q: float, extrapolate: bool) -> list:
-    """``resample_prediction`` at the one time q, on Python floats: [x, y]."""
-    m = len(pred)
-    tt = [stamp + dt * j for j in range(m)] if m > 1 else [stamp]
-    px, py = pred[:, 0].tolist(), pred[:, 1].tolist()
-    if extrapolate and m >= 2 and dt > 0 and q > tt[-1]:
-        vx, vy = (px[-1] - px[-2]) / dt, (py[-1] - py[-2]) / dt
-        return [px[-1] + (q - tt[-1]) * vx, py[-1] + (q - tt[-1]) * vy]
-    return [_interp1(q, tt, px), _interp1(q, tt, py)]
+        pred = np.array(msg.pose, dtype=float)[:2].reshape(1, 2)
+    protocol_kernels.warm_up()
+    return protocol_kernels.resample(pred, float(msg.stamp), float(msg.dt), float(t), int(n), float(ts),
+                                     bool(extrapolate))
 
 
 @dataclasses.dataclass(frozen=True)

@@ -121,15 +121,28 @@ def test_resample_prediction_and_channel():
     assert ch.receive("A", 2.0) == [] and ch.receive("B", 2.0)[0].stamp == 1.0
 
 
-def test_resample_prediction_at_one_time_is_the_general_form_bit_for_bit():
-    """The one-point path of ``resample_prediction`` (n = 0, Python floats) gives the numpy
-    path's value exactly: random predictions, stamps, spacings and query times before,
-    inside (on the knots too), at the end and past it, extrapolated or held, one- and
-    two-point predictions, NaN query."""
-    import controllers.protocol as proto
+def _resample_prediction_numpy(msg, t, n, ts, extrapolate):
+    """controllers.protocol.resample_prediction in numpy, as it was before it was compiled."""
+    pred = np.asarray(msg.predicted, dtype=float).reshape(-1, 2)
+    if len(pred) == 0:
+        pred = np.asarray(msg.pose, dtype=float)[None, :2]
+    tt = msg.stamp + msg.dt * np.arange(len(pred)) if len(pred) > 1 else np.array([msg.stamp])
+    q = t + ts * np.arange(n + 1)
+    out = np.column_stack([np.interp(q, tt, pred[:, 0]), np.interp(q, tt, pred[:, 1])])
+    if extrapolate and len(pred) >= 2 and msg.dt > 0:
+        vel = (pred[-1] - pred[-2]) / msg.dt
+        late = q > tt[-1]
+        out[late] = pred[-1] + (q[late] - tt[-1])[:, None] * vel
+    return out
 
+
+def test_resample_prediction_is_the_numpy_form_bit_for_bit():
+    """``resample_prediction`` (compiled, controllers/protocol_kernels.py) gives the numpy
+    form's values exactly: random predictions (none, one, two and more points), stamps,
+    spacings, horizons (one point too) and query times before, inside (on the knots too), at
+    the end and past it, extrapolated or held, NaN query."""
     rng = np.random.default_rng(5)
-    for k in range(4000):
+    for k in range(3000):
         m = int(rng.integers(0, 22))
         stamp, dt = float(rng.uniform(0, 500)), float(rng.choice([0.5, 0.1, 0.25, 0.3]))
         pred = rng.normal(0, 40, (m, 2))
@@ -139,12 +152,12 @@ def test_resample_prediction_at_one_time_is_the_general_form_bit_for_bit():
             t = stamp + dt * int(rng.integers(0, m))          # on a knot
         if k == 7:
             t = float("nan")
+        n, ts = int(rng.choice([0, 1, 10, 20])), float(rng.choice([0.5, 0.1, 0.3]))
         for extra in (True, False):
-            one = resample_prediction(msg, t, 0, 0.5, extra)
-            # the general path: n = 1, first row (the same arithmetic per point)
-            ref = resample_prediction(msg, t, 1, 0.5, extra)[:1]
-            np.testing.assert_array_equal(one, ref)
-    assert proto._interp1(2.0, [1.0], [7.0]) == 7.0
+            got = resample_prediction(msg, t, n, ts, extra)
+            want = _resample_prediction_numpy(msg, t, n, ts, extra)
+            assert got.shape == want.shape == (n + 1, 2)
+            np.testing.assert_array_equal(got, want)
 
 
 def test_registry():

@@ -13,7 +13,7 @@ them bit for bit, NaN included.
   S, poses P) interpolated up to its newest stamp; after it, the shared prediction when
   fresh (joined to the newest history pose), else the last two history poses; beyond the
   information, held, or extrapolated at the last velocity for at most ``max_extrapolation``
-  s. ``interp`` is ``np.interp`` for one x, numpy's C loop.
+  s (``interp``: ``np.interp`` for one x, from ``controllers.protocol_kernels``).
 * ``track_points(X, sig, k, s_q)``: the pose [x, y, psi] at arc ``s_q[q]`` on the most
   recent segment (ending at or before knot ``k[q]``) that contains it, linearly
   interpolated; behind the smallest arc reached by knot ``k[q]``, straight back along the
@@ -32,6 +32,8 @@ import math
 import numba
 import numpy as np
 
+from controllers.protocol_kernels import interp
+
 
 @numba.njit(cache=True)
 def _np_min(a: float, b: float) -> float:
@@ -47,37 +49,6 @@ def _np_max(a: float, b: float) -> float:
     if a != a or b != b:
         return math.nan
     return a if a >= b else b
-
-
-@numba.njit(cache=True)
-def interp(x: float, xp, fp) -> float:
-    """``np.interp(x, xp, fp)`` for one x, bit for bit: numpy's C loop (one knot, NaN x, the
-    ends held, a knot hit exactly, the slope and its NaN retry); xp increasing."""
-    n = xp.shape[0]
-    if n == 1:
-        return fp[0]
-    if x != x:
-        return x
-    if x < xp[0]:
-        return fp[0]
-    if x >= xp[n - 1]:
-        return fp[n - 1]
-    lo, hi = 0, n - 1
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        if xp[mid] <= x:
-            lo = mid
-        else:
-            hi = mid
-    if xp[lo] == x:
-        return fp[lo]
-    slope = (fp[lo + 1] - fp[lo]) / (xp[lo + 1] - xp[lo])
-    r = slope * (x - xp[lo]) + fp[lo]
-    if r != r:
-        r = slope * (x - xp[lo + 1]) + fp[lo + 1]
-        if r != r and fp[lo] == fp[lo + 1]:
-            r = fp[lo]
-    return r
 
 
 @numba.njit(cache=True)
