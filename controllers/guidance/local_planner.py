@@ -136,6 +136,7 @@ import time
 
 import numpy as np
 
+from controllers.guidance import planner_kernels
 from controllers.guidance._util import check_bool, check_choice, coerce_float, coerce_int, unwrap_near
 from controllers.protocol import Diagnostics
 
@@ -541,6 +542,7 @@ class LocalPlanner:
 
     def __init__(self, settings: LocalPlannerSettings | None = None) -> None:
         self.settings = settings or LocalPlannerSettings()
+        planner_kernels.warm_up()       # compiled once per process, not inside a control period
         self._prev: np.ndarray | None = None
         self._extra = np.zeros(0)
         """Extra separation per entry of the current plan's ``others`` (``plan``), m."""
@@ -927,11 +929,12 @@ class LocalPlanner:
         st = self.settings
         p0 = np.asarray(p0, dtype=float)[:2]
         reach = st.v_max * ts * max(N, 0) + st.d_safe_vessel + st.margin + 2.0 * st.plan_consistency
+        px, py = float(p0[0]), float(p0[1])
         for j, o in enumerate(others):
             if mask is not None and not mask[j]:
                 continue
-            o = np.asarray(o, dtype=float).reshape(-1, 2)[:N + 1]
-            if len(o) and np.isfinite(o).all() and np.min(np.linalg.norm(o - p0, axis=1)) < reach + self._extra_of(j):
+            o = np.ascontiguousarray(np.asarray(o, dtype=float).reshape(-1, 2)[:N + 1])
+            if len(o) and np.isfinite(o).all() and planner_kernels.comes_within(o, px, py, reach + self._extra_of(j)):
                 return True
         return False
 
@@ -1207,29 +1210,24 @@ class LocalPlanner:
         st = self.settings
         steps = np.diff(c, axis=0)
         vcap = st.v_max * ts * math.cos(math.pi / st.speed_sides)
-        if np.max(steps @ _dirs(st.speed_sides).T) > vcap + 1e-7 or np.any(c < blo - 1e-7) or np.any(c > bhi + 1e-7):
+        if np.max(steps @ _dirs(st.speed_sides).T) > vcap + 1e-7:
             return False
-        if st.v_min > 0 and np.min(np.hypot(steps[:, 0], steps[:, 1])) < st.v_min * ts - 1e-7:
+        # the rest compiled (planner_kernels): the same comparisons, thresholds formed here
+        c = np.ascontiguousarray(c, dtype=float)
+        if not planner_kernels.boxes_and_min_speed_ok(c, np.ascontiguousarray(blo, dtype=float),
+                                                      np.ascontiguousarray(bhi, dtype=float),
+                                                      st.v_min * ts - 1e-7 if st.v_min > 0 else -math.inf):
             return False
-        N = len(c) - 1
         if static_points is not None and len(static_points):
             P, rad = _split_points(static_points)
             need = st.d_safe_obstacle + st.margin + rad
-            dx, dy = P[:, 0] - c[0, 0], P[:, 1] - c[0, 1]
-            near = np.hypot(dx, dy) < reach + need + 1e-6   # the others cannot come within need
-            if near.any():
-                Pn, nn = P[near], need[near]
-                d = np.hypot(c[1:, None, 0] - Pn[None, :, 0], c[1:, None, 1] - Pn[None, :, 1])
-                if not np.all(d >= nn[None, :] - 1e-7):
-                    return False
-        step = np.arange(1, N + 1)
+            if not planner_kernels.static_clear(c, np.ascontiguousarray(P), np.ascontiguousarray(need), float(reach)):
+                return False
         for j, o in enumerate(others):
-            o = np.asarray(o, dtype=float).reshape(-1, 2)
+            o = np.ascontiguousarray(np.asarray(o, dtype=float).reshape(-1, 2))
             if len(o) == 0:
                 continue
-            q = o[np.minimum(step, len(o) - 1)]
-            d = np.hypot(c[1:, 0] - q[:, 0], c[1:, 1] - q[:, 1])
-            if not np.all(d >= st.d_safe_vessel + st.margin + self._extra_of(j) - 1e-7):
+            if not planner_kernels.vessel_clear(c, o, st.d_safe_vessel + st.margin + self._extra_of(j) - 1e-7):
                 return False
         return True
 
