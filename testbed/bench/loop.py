@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import math
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -86,6 +87,10 @@ class _Solves(Observer):
             self.acc[part] += dg.solve_time_s
 
 
+_ACC_LOCK = threading.Lock()
+"""Guards the sums of methods that run in the agents' threads (``agent_threads`` > 1: the EKF)."""
+
+
 def _time_method(obj, attr: str, acc: dict, part: str) -> None:
     fn = getattr(obj, attr)
 
@@ -94,7 +99,9 @@ def _time_method(obj, attr: str, acc: dict, part: str) -> None:
         try:
             return fn(*a, **k)
         finally:
-            acc[part] += time.perf_counter() - t0
+            dt = time.perf_counter() - t0
+            with _ACC_LOCK:
+                acc[part] += dt
     setattr(obj, attr, timed)
 
 
