@@ -48,6 +48,7 @@ def _f(psi, u, v, r, t0, t1, t2, m11, m22, m33, Xu, Yv, Nr, dm):
 
 @numba.njit(cache=True)
 def _matmul(A, B, out):
+    """out = A B (B may be a transposed view: A B' is _matmul(A, B.T, out))."""
     n, k = A.shape
     m = B.shape[1]
     for i in range(n):
@@ -59,16 +60,14 @@ def _matmul(A, B, out):
 
 
 @numba.njit(cache=True)
-def _matmul_bt(A, B, out):
-    """out = A B'."""
-    n, k = A.shape
-    m = B.shape[0]
+def _symmetrise(P):
+    """P = (P + P') / 2, in place."""
+    n = P.shape[0]
     for i in range(n):
-        for j in range(m):
-            acc = 0.0
-            for l in range(k):
-                acc += A[i, l] * B[j, l]
-            out[i, j] = acc
+        for j in range(i + 1, n):
+            a = 0.5 * (P[i, j] + P[j, i])
+            P[i, j] = a
+            P[j, i] = a
 
 
 @numba.njit(cache=True)
@@ -115,7 +114,7 @@ def predict_once(x, P, u_thr, h, prm, Bm, qc, i_d, i_bp, bp_tau):
     PhiP = np.empty((n, n))
     _matmul(Phi, P, PhiP)
     Pn = np.empty((n, n))
-    _matmul_bt(PhiP, Phi, Pn)
+    _matmul(PhiP, Phi.T, Pn)
     for i in range(n):
         for j in range(n):
             acc = 0.0
@@ -123,11 +122,7 @@ def predict_once(x, P, u_thr, h, prm, Bm, qc, i_d, i_bp, bp_tau):
                 acc += Phi[i, l] * qc[l] * Phi[j, l]
             Pn[i, j] += 0.5 * h * acc
         Pn[i, i] += 0.5 * h * qc[i]
-    for i in range(n):
-        for j in range(i + 1, n):
-            a = 0.5 * (Pn[i, j] + Pn[j, i])
-            Pn[i, j] = a
-            Pn[j, i] = a
+    _symmetrise(Pn)
     # --- the mean: RK4 with tau = B u (+ d) held ---
     t0 = Bm[0, 0] * u_thr[0] + Bm[0, 1] * u_thr[1] + Bm[0, 2] * u_thr[2] + Bm[0, 3] * u_thr[3]
     t1 = Bm[1, 0] * u_thr[0] + Bm[1, 1] * u_thr[1] + Bm[1, 2] * u_thr[2] + Bm[1, 3] * u_thr[3]
@@ -136,7 +131,7 @@ def predict_once(x, P, u_thr, h, prm, Bm, qc, i_d, i_bp, bp_tau):
         t0 += x[i_d]
         t1 += x[i_d + 1]
         t2 += x[i_d + 2]
-    x0, x1, x2, x3, x4, x5 = x[0], x[1], x[2], x[3], x[4], x[5]
+    x2, x3, x4, x5 = x[2], x[3], x[4], x[5]
     q = 0.5 * h
     a = _f(x2, x3, x4, x5, t0, t1, t2, m11, m22, m33, Xu, Yv, Nr, dm)
     b = _f(x2 + q * a[2], x3 + q * a[3], x4 + q * a[4], x5 + q * a[5], t0, t1, t2, m11, m22, m33, Xu, Yv, Nr, dm)
@@ -144,12 +139,9 @@ def predict_once(x, P, u_thr, h, prm, Bm, qc, i_d, i_bp, bp_tau):
     e = _f(x2 + h * c_[2], x3 + h * c_[3], x4 + h * c_[4], x5 + h * c_[5], t0, t1, t2, m11, m22, m33, Xu, Yv, Nr, dm)
     w = h / 6.0
     xn = x.copy()
-    xn[0] = x0 + w * (a[0] + 2 * b[0] + 2 * c_[0] + e[0])
-    xn[1] = x1 + w * (a[1] + 2 * b[1] + 2 * c_[1] + e[1])
-    xn[2] = _wrap(x2 + w * (a[2] + 2 * b[2] + 2 * c_[2] + e[2]))
-    xn[3] = x3 + w * (a[3] + 2 * b[3] + 2 * c_[3] + e[3])
-    xn[4] = x4 + w * (a[4] + 2 * b[4] + 2 * c_[4] + e[4])
-    xn[5] = x5 + w * (a[5] + 2 * b[5] + 2 * c_[5] + e[5])
+    for i in range(6):
+        xn[i] = x[i] + w * (a[i] + 2 * b[i] + 2 * c_[i] + e[i])
+    xn[2] = _wrap(xn[2])
     if i_bp >= 0 and finite_tau:
         k = math.exp(-h / bp_tau)
         xn[i_bp] *= k
@@ -166,7 +158,7 @@ def update(x, P, H, y, R, gate):
     n = x.shape[0]
     m = y.shape[0]
     PHt = np.empty((n, m))
-    _matmul_bt(P, H, PHt)
+    _matmul(P, H.T, PHt)
     S = np.empty((m, m))
     _matmul(H, PHt, S)
     for i in range(m):
@@ -201,19 +193,15 @@ def update(x, P, H, y, R, gate):
     T = np.empty((n, n))
     _matmul(IKH, P, T)
     Pn = np.empty((n, n))
-    _matmul_bt(T, IKH, Pn)
+    _matmul(T, IKH.T, Pn)
     KR = np.empty((n, m))
     _matmul(K, R, KR)
     KRK = np.empty((n, n))
-    _matmul_bt(KR, K, KRK)
+    _matmul(KR, K.T, KRK)
     for i in range(n):
         for j in range(n):
             Pn[i, j] += KRK[i, j]
-    for i in range(n):
-        for j in range(i + 1, n):
-            a = 0.5 * (Pn[i, j] + Pn[j, i])
-            Pn[i, j] = a
-            Pn[j, i] = a
+    _symmetrise(Pn)
     return xn, Pn, S, nis, True
 
 

@@ -117,7 +117,6 @@ def resample_prediction(msg: Message, t: float, n: int, ts: float, extrapolate: 
     pred = np.array(msg.predicted, dtype=float).reshape(-1, 2)     # a contiguous copy
     if len(pred) == 0:
         pred = np.array(msg.pose, dtype=float)[:2].reshape(1, 2)
-    protocol_kernels.warm_up()
     return protocol_kernels.resample(pred, float(msg.stamp), float(msg.dt), float(t), int(n), float(ts),
                                      bool(extrapolate))
 

@@ -75,17 +75,7 @@ def resample(pred, stamp: float, dt: float, t: float, n: int, ts: float, extrapo
     return out
 
 
-_warm = False
-
-
-def warm_up() -> None:
-    """Load (or compile, the first time; cached beside this file) the kernel for the argument
-    types of ``resample_prediction``, so that no run pays it inside a control period."""
-    global _warm
-    if _warm:
-        return
-    for ro in (False, True):
-        pred = np.zeros((2, 2))
-        pred.setflags(write=not ro)
-        resample(pred, 0.0, 0.1, 0.0, 3, 0.1, True)
-    _warm = True
+# Loaded (or compiled, the first time; cached beside this file) at import, for the one
+# argument type resample_prediction passes (a fresh contiguous copy). The module is imported
+# with the follower's track kernels (at agent construction), else at the first resampling.
+resample(np.zeros((2, 2)), 0.0, 0.1, 0.0, 3, 0.1, True)
